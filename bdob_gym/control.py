@@ -1,0 +1,217 @@
+"""Joint-space reference trajectories, a tracking controller that knows only the nominal model, and the
+stop reaction.
+
+Controller (computed torque on the nominal model with integral action, Siciliano et al., Robotics,
+sections 8.5.2 and 8.6):
+
+    tau = M_nom(q) (q''_ref + K_d e' + K_p e + K_i int e dt) + C_nom(q, q') q' + G_nom(q) + tau_f,nom(q')
+
+with e = q_ref - q and the gains placing the three poles of the nominal error dynamics at -w_n
+(K_d = 3 w_n, K_p = 3 w_n^2, K_i = w_n^3), so that the friction and gravity the model lacks leave no
+steady error. ``mode="pd_gravity"`` is the simplest industrial law instead, PD plus nominal gravity,
+``tau = diag(M_nom(q_home)) (w_n^2 e + 2 zeta w_n e') + G_nom(q)``.
+
+Stop reaction (a category-1-like stop: brake under control, then hold): on alarm at t_0 with speed v_0 the
+controller tracks the velocity profile ``q'_ref(t) = v_0 (1 - 3 s^2 + 2 s^3)``, ``s = (t - t_0) / T_stop``,
+with ``q._ref`` as feedforward and a velocity loop ``K_v = 10 w_n`` (the integral is frozen), so that the arm
+reaches standstill with zero acceleration at ``t_0 + T_stop``; then it holds the position it stopped at
+(no creeping back to a planned end point). T_stop is lengthened when the nominal torque for the peak
+deceleration 1.5 |v_0| / T_stop would exceed the torque limits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+import numpy as np
+
+from bdob_gym.nominal import NominalTerms
+from bdob_gym.robots.robot import Robot
+
+
+class Trajectory(Protocol):
+    """A joint reference: ``sample(t)`` gives (q, q', q'') in rad, rad/s, rad/s^2."""
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+@dataclass(frozen=True)
+class Hold:
+    """Hold ``q`` forever."""
+
+    q: np.ndarray
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        zero = np.zeros_like(self.q)
+        return self.q, zero, zero
+
+
+def quintic(s: float) -> tuple[float, float, float]:
+    """Minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5 and its first two derivatives in s, for s in [0, 1]."""
+    s = min(max(s, 0.0), 1.0)
+    return (
+        s**3 * (10 - 15 * s + 6 * s * s),
+        30 * s * s * (1 - s) ** 2,
+        60 * s * (1 - s) * (1 - 2 * s),
+    )
+
+
+@dataclass(frozen=True)
+class PointToPoint:
+    """Quintic (minimum-jerk) moves through ``waypoints`` (k x n, rad), each taking ``durations[i]`` s.
+
+    With ``cycle=True`` the path closes back to the first waypoint and repeats forever: the paper's
+    experiment is ``PointToPoint([q_start, q_end], [2.0, 2.0], cycle=True)``. Peak speed of a move of
+    length d over T seconds is 1.875 d / T.
+    """
+
+    waypoints: np.ndarray
+    durations: tuple[float, ...]
+    cycle: bool = False
+
+    def __post_init__(self) -> None:
+        w = np.atleast_2d(np.asarray(self.waypoints, dtype=float))
+        legs = len(w) if self.cycle else len(w) - 1
+        if len(w) < 2 or len(self.durations) != legs:
+            raise ValueError(f"durations must have one entry per move ({legs}), got {len(self.durations)}")
+        if not all(math.isfinite(d) and d > 0 for d in self.durations):
+            raise ValueError(f"durations must be positive seconds, got {self.durations}")
+        if not np.all(np.isfinite(w)):
+            raise ValueError("waypoints must be finite")
+        object.__setattr__(self, "waypoints", w)
+        object.__setattr__(self, "_starts", np.concatenate([[0.0], np.cumsum(self.durations)]))
+
+    @property
+    def period(self) -> float:
+        return float(self._starts[-1])
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        w, starts = self.waypoints, self._starts
+        if self.cycle:
+            t = t % self.period
+        elif t >= self.period:
+            zero = np.zeros(w.shape[1])
+            return w[-1], zero, zero
+        leg = min(int(np.searchsorted(starts, t, side="right")) - 1, len(self.durations) - 1)
+        T = self.durations[leg]
+        a, b = w[leg], w[(leg + 1) % len(w)]
+        x, dx, ddx = quintic((t - starts[leg]) / T)
+        d = b - a
+        return a + x * d, dx / T * d, ddx / T**2 * d
+
+
+@dataclass(frozen=True)
+class Brake:
+    """Braking reference from (q_0, v_0) at t_0 to standstill at t_0 + T (see the module docstring)."""
+
+    q0: np.ndarray
+    v0: np.ndarray
+    t0: float
+    duration: float
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        T = self.duration
+        s = min(max((t - self.t0) / T, 0.0), 1.0)
+        q = self.q0 + self.v0 * T * (s - s**3 + 0.5 * s**4)
+        dq = self.v0 * (1 - 3 * s * s + 2 * s**3)
+        ddq = self.v0 / T * (-6 * s + 6 * s * s)
+        return q, dq, ddq
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """Tracking gains: closed-loop bandwidth ``omega_n`` (rad/s) while following the task, ``stop_omega_n``
+    while stopping and holding (rad/s); ``zeta`` is used by ``pd_gravity``.
+
+    At 1 ms control, ``stop_omega_n dt = 0.1`` keeps the discrete poles well damped."""
+
+    omega_n: float = 30.0
+    stop_omega_n: float = 100.0
+    zeta: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("omega_n", "stop_omega_n", "zeta"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+
+
+class Controller:
+    """Tracking controller on the nominal model with a stop reaction (`stop`).
+
+    Args:
+        robot: the arm (torque limits).
+        trajectory: the task reference.
+        gains: tracking gains.
+        mode: ``"computed_torque"`` (default) or ``"pd_gravity"``.
+        stop_time_s: time to brake to standstill after a stop, s.
+        M_home: nominal M(q_home), used by ``pd_gravity`` to scale its gains per joint.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        trajectory: Trajectory,
+        *,
+        gains: ControllerGains | None = None,
+        mode: Literal["computed_torque", "pd_gravity"] = "computed_torque",
+        stop_time_s: float = 0.2,
+        M_home: np.ndarray | None = None,
+    ) -> None:
+        if mode not in ("computed_torque", "pd_gravity"):
+            raise ValueError(f"mode must be 'computed_torque' or 'pd_gravity', got {mode!r}")
+        if not (isinstance(stop_time_s, (int, float)) and math.isfinite(stop_time_s) and stop_time_s > 0):
+            raise ValueError(f"stop_time_s must be a positive number of seconds, got {stop_time_s!r}")
+        if mode == "pd_gravity" and M_home is None:
+            raise ValueError("M_home is required for mode='pd_gravity'")
+        self.robot, self.task, self.mode = robot, trajectory, mode
+        self.gains = gains or ControllerGains()
+        self.stop_time_s = float(stop_time_s)
+        self._diag = None if M_home is None else np.diag(M_home).copy()
+        self.reference: Trajectory = trajectory
+        self.stopped_at: float | None = None
+        self._integral = np.zeros(robot.dof)
+        self._t_last: float | None = None
+
+    def reset(self) -> None:
+        self.reference = self.task
+        self.stopped_at = None
+        self._integral[:] = 0.0
+        self._t_last = None
+
+    @property
+    def stopped(self) -> bool:
+        return self.stopped_at is not None
+
+    def stop(self, t: float, terms: NominalTerms) -> Trajectory:
+        """Start the stop reaction at time ``t`` from the measured state in ``terms`` (idempotent)."""
+        if self.stopped_at is not None:
+            return self.reference
+        v0 = terms.dq.copy()
+        T = self.stop_time_s
+        # Peak deceleration of the profile is 1.5 |v0| / T; lengthen T until its nominal torque fits.
+        tau_brake = np.abs(terms.M @ (1.5 * v0 / T))
+        headroom = np.maximum(self.robot.tau_max - np.abs(terms.G + terms.Cdq + terms.friction), 1e-6)
+        T *= max(1.0, float(np.max(tau_brake / headroom)))
+        self.reference = Brake(q0=terms.q.copy(), v0=v0, t0=t, duration=T)
+        self.stopped_at = t
+        self._integral *= (self.gains.omega_n / self.gains.stop_omega_n) ** 3
+        return self.reference
+
+    def torque(self, t: float, terms: NominalTerms) -> np.ndarray:
+        """Commanded joint torque (N m, clipped to the torque limits) at time ``t``."""
+        q_ref, dq_ref, ddq_ref = self.reference.sample(t)
+        e, de = q_ref - terms.q, dq_ref - terms.dq
+        wn = self.gains.stop_omega_n if self.stopped else self.gains.omega_n
+        zeta = self.gains.zeta
+        if self.mode == "computed_torque":
+            if self._t_last is not None:
+                self._integral += e * (t - self._t_last)
+            self._t_last = t
+            v = ddq_ref + 3 * wn * de + 3 * wn * wn * e + wn**3 * self._integral
+            tau = terms.M @ v + terms.Cdq + terms.G + terms.friction
+        else:
+            tau = self._diag * (wn * wn * e + 2 * zeta * wn * de) + terms.G
+        return np.clip(tau, -self.robot.tau_max, self.robot.tau_max)

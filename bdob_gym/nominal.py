@@ -1,0 +1,113 @@
+"""The nominal dynamic model: what the controller and the detectors believe about the arm (Pinocchio).
+
+Built from the robot's catalogue MJCF, so it holds the catalogue values and none of the model error that
+`bdob_gym.model_error` applies to the plant. Equation (SPEC section 1):
+
+    M(q) q'' + C(q, q') q' + G(q) + tau_f(q') = tau_J + tau_ext
+
+with the catalogue armature in M and the nominal friction ``tau_f(q') = D q' + F_c tanh(q' / v_eps)`` from
+the catalogue ``damping`` and ``frictionloss`` (the smooth Coulomb law the plant applies too).
+
+`NominalModel.terms` computes, once per control step, every term a detector needs (M, C, G, the
+generalized momentum p = M q' and C^T q'), so that several detectors share one evaluation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bdob_gym.robots.robot import Robot
+
+COULOMB_VELOCITY = 1e-2
+"""v_eps (rad/s) of the smooth Coulomb friction F_c tanh(q' / v_eps), shared by plant and nominal model."""
+
+
+def coulomb_friction(coulomb: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """Smooth Coulomb friction torque F_c tanh(q' / v_eps), N m."""
+    return coulomb * np.tanh(dq / COULOMB_VELOCITY)
+
+
+@dataclass(frozen=True)
+class NominalTerms:
+    """Nominal-model terms at one sample (q, q'), all in SI units (N m, kg m^2, N m s).
+
+    Attributes:
+        q, dq: the state they were evaluated at.
+        M: joint-space inertia matrix M(q), symmetric, armature included.
+        C: Coriolis matrix C(q, q') with M' - 2C skew-symmetric (Pinocchio ``computeCoriolisMatrix``).
+        G: generalized gravity G(q).
+        p: generalized momentum M(q) q'.
+        Cdq: C(q, q') q'.
+        CTdq: C(q, q')^T q' (the momentum observer's term, De Luca & Mattone 2005).
+        friction: nominal friction torque tau_f(q').
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    M: np.ndarray
+    C: np.ndarray
+    G: np.ndarray
+    p: np.ndarray
+    Cdq: np.ndarray
+    CTdq: np.ndarray
+    friction: np.ndarray
+
+
+class NominalModel:
+    """Pinocchio model of a catalogue `Robot` with its catalogue parameters.
+
+    Pinocchio keeps model (constant) and data (workspace) apart; one `NominalModel` owns one data object
+    and is not thread-safe. Joint order follows ``robot.joint_names``.
+    """
+
+    def __init__(self, robot: Robot) -> None:
+        import pinocchio as pin
+
+        self._pin = pin
+        self.robot = robot
+        self.model = pin.buildModelFromMJCF(str(robot.mjcf_path))
+        names = tuple(self.model.names[i] for i in range(1, self.model.njoints))
+        if names != robot.joint_names or self.model.nv != robot.dof:
+            raise ValueError(
+                f"robot {robot.name!r}: Pinocchio reads joints {names} from {robot.mjcf_path}, "
+                f"expected {robot.joint_names}"
+            )
+        self.model.armature = robot.armature.copy()
+        self.model.damping = robot.damping.copy()
+        self.model.friction = robot.frictionloss.copy()
+        self.data = self.model.createData()
+        self.damping = robot.damping.copy()
+        self.coulomb = robot.frictionloss.copy()
+
+    @property
+    def dof(self) -> int:
+        return self.robot.dof
+
+    def friction(self, dq: np.ndarray) -> np.ndarray:
+        """Nominal friction tau_f(q') = D q' + F_c tanh(q' / v_eps), N m."""
+        return self.damping * dq + coulomb_friction(self.coulomb, dq)
+
+    def terms(self, q: np.ndarray, dq: np.ndarray) -> NominalTerms:
+        """All nominal terms at (q, q'): CRBA for M, ``computeCoriolisMatrix`` for C, gravity for G."""
+        pin, model, data = self._pin, self.model, self.data
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T  # CRBA fills the upper triangle only
+        C = pin.computeCoriolisMatrix(model, data, q, dq).copy()
+        G = pin.computeGeneralizedGravity(model, data, q).copy()
+        return NominalTerms(
+            q=q, dq=dq, M=M, C=C, G=G, p=M @ dq, Cdq=C @ dq, CTdq=C.T @ dq, friction=self.friction(dq)
+        )
+
+    def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """tau = M q'' + C q' + G + tau_f (RNEA plus nominal friction), N m."""
+        tau = self._pin.rnea(self.model, self.data, np.asarray(q, float), np.asarray(dq, float), ddq)
+        return np.array(tau) + self.friction(np.asarray(dq, float))
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q), symmetric."""
+        M = self._pin.crba(self.model, self.data, np.asarray(q, float))
+        return np.triu(M) + np.triu(M, 1).T

@@ -1,0 +1,121 @@
+"""The true plant: MuJoCo with the true (model-error) parameters, driven by joint torques.
+
+    M_true(q) q'' + C_true q' + G_true + D_true q' + F_c,true tanh(q'/v_eps) = tau_J + tau_ext
+
+- Viscous friction uses MuJoCo's ``dof_damping`` (catalogue value plus error); Coulomb friction is applied
+  as the explicit smooth force ``-F_c tanh(q'/v_eps)`` through ``qfrc_applied``, because MuJoCo's
+  ``frictionloss`` is a constraint, not a force law that a nominal model can state. The catalogue
+  ``frictionloss`` is therefore moved into that explicit law and zeroed in the MuJoCo model.
+- ``tau_J`` (what a joint torque sensor measures before its own errors) is the actuator torque, the
+  commanded torque clipped to the robot's torque limits, held constant over the physics substeps of one
+  control step (zero-order hold).
+- ``tau_ext`` (ground truth, for scoring only) is the generalized force of contacts and of applied external
+  wrenches on the robot joints, J^T F.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import mujoco
+import numpy as np
+
+from bdob_gym.model_error import CatalogueValues, ModelError
+from bdob_gym.nominal import coulomb_friction
+from bdob_gym.robots.scene import Scene
+
+_CONTACT_TYPES = (
+    mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS,
+    mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL,
+    mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC,
+)
+
+
+class Plant:
+    """One simulated arm (its own copy of the scene's MuJoCo model and data)."""
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+        self.robot = scene.robot
+        self.model = copy.copy(scene.model)
+        self.data = mujoco.MjData(self.model)
+        self._dofs = scene.dof_adr
+        self._qpos = scene.qpos_adr
+        self._catalogue_coulomb = self.model.dof_frictionloss[self._dofs].copy()
+        self.model.dof_frictionloss[self._dofs] = 0.0
+        self.catalogue = CatalogueValues.of(self.model)
+        self.coulomb = self._catalogue_coulomb.copy()
+        self.tau_J = np.zeros(self.robot.dof)
+        self._jacp = np.zeros((3, self.model.nv))
+        self._jacr = np.zeros((3, self.model.nv))
+        self._efc = np.zeros(0)
+        self._qfrc = np.zeros(self.model.nv)
+
+    @property
+    def timestep(self) -> float:
+        return float(self.model.opt.timestep)
+
+    def set_model_error(self, error: ModelError) -> None:
+        """Make the plant the true arm: catalogue values changed by ``error`` (no recompiling)."""
+        error.apply(self.scene, self.model, self.catalogue)
+        self.coulomb = self._catalogue_coulomb + error.coulomb
+        mujoco.mj_setConst(self.model, self.data)
+
+    def reset(self, q: np.ndarray, dq: np.ndarray | None = None) -> None:
+        """Start at joint positions ``q`` (rad) and speeds ``dq`` (rad/s)."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self._qpos] = q
+        self.data.qvel[self._dofs] = 0.0 if dq is None else dq
+        self.tau_J[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.data.qpos[self._qpos].copy()
+
+    @property
+    def dq(self) -> np.ndarray:
+        return self.data.qvel[self._dofs].copy()
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def step(self, tau_cmd: np.ndarray, n_substeps: int) -> np.ndarray:
+        """Apply ``tau_cmd`` (N m, clipped to the torque limits) for ``n_substeps`` physics steps.
+
+        Returns tau_J, the joint torque that acted (the clipped command).
+        """
+        tau = np.clip(tau_cmd, -self.robot.tau_max, self.robot.tau_max)
+        self.tau_J[:] = tau
+        data, dofs = self.data, self._dofs
+        data.ctrl[self.scene.actuator_ids] = tau
+        for _ in range(n_substeps):
+            data.qfrc_applied[dofs] = -coulomb_friction(self.coulomb, data.qvel[dofs])
+            mujoco.mj_step(self.model, data)
+        return tau
+
+    def external_torque(self) -> np.ndarray:
+        """True external joint torque tau_ext = sum J^T F over contacts and applied wrenches, N m."""
+        model, data = self.model, self.data
+        qfrc = self._qfrc
+        qfrc[:] = 0.0
+        if data.nefc:
+            if self._efc.shape != (data.nefc,):
+                self._efc = np.zeros(data.nefc)
+            np.copyto(self._efc, data.efc_force)
+            self._efc[~np.isin(data.efc_type, _CONTACT_TYPES)] = 0.0
+            mujoco.mj_mulJacTVec(model, data, qfrc, self._efc)
+        for body in np.flatnonzero(np.any(data.xfrc_applied != 0, axis=1)):
+            mujoco.mj_jacBodyCom(model, data, self._jacp, self._jacr, body)
+            qfrc += self._jacp.T @ data.xfrc_applied[body, :3] + self._jacr.T @ data.xfrc_applied[body, 3:]
+        return qfrc[self._dofs].copy()
+
+    def apply_force(self, body: int, point: np.ndarray, force: np.ndarray) -> None:
+        """Apply a world-frame force (N) at a world point (m) on ``body`` until changed."""
+        torque = np.cross(np.asarray(point) - self.data.xipos[body], force)
+        self.data.xfrc_applied[body, :3] = force
+        self.data.xfrc_applied[body, 3:] = torque
+
+    def clear_forces(self) -> None:
+        self.data.xfrc_applied[:] = 0.0

@@ -1,0 +1,153 @@
+"""The MuJoCo scene of one arm, compiled once and reused for every episode.
+
+The scene is the robot's own MJCF plus two kinds of placeholders whose parameters are set at run time
+(MuJoCo reads ``body_mass``, ``body_inertia``, ``body_ipos``, ``mocap_pos``, ``geom_size``,
+``geom_conaffinity`` and ``geom_solref`` at every step, so nothing is recompiled between episodes):
+
+- a **payload** body welded to the flange, massless until a model error gives it mass;
+- **body slots**, each a mocap body carrying a sphere on a slide joint, parked far away with collisions
+  off; the contact generator turns one into a human body part (mass, size, stiffness, approach speed).
+
+Collision filtering: robot geoms get ``contype=1, conaffinity=0`` and slot geoms ``contype=0`` with
+``conaffinity`` 0 (parked) or 1 (active): the arm then touches body parts but never itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from bdob_gym.robots.robot import Robot, is_below
+
+PAYLOAD_BODY = "bdob_payload"
+PARK_POSITION = np.array([0.0, 0.0, -50.0])
+
+
+def _slot_name(i: int) -> str:
+    return f"bdob_slot{i}"
+
+
+@dataclass(frozen=True)
+class BodySlot:
+    """Indices of one placeholder body in the compiled scene."""
+
+    mocap_id: int
+    body_id: int
+    geom_id: int
+    joint_id: int
+    qpos_adr: int
+    dof_adr: int
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A compiled MuJoCo model of one arm and the indices that map it to the `Robot`.
+
+    Attributes:
+        robot: the catalogue entry.
+        model: the compiled model (owned by one `Plant`; copy it for a second plant).
+        qpos_adr, dof_adr: addresses of the robot joints in ``qpos`` and in ``qvel``/``qfrc_*``.
+        actuator_ids: the torque actuator of each joint.
+        link_body_ids: bodies moved by the robot joints (payload and slots excluded).
+        robot_geom_ids: collision geoms of the arm.
+        payload_body_id: the payload placeholder.
+        flange_body_id: the flange body.
+        slots: body-part placeholders.
+    """
+
+    robot: Robot
+    model: mujoco.MjModel
+    qpos_adr: np.ndarray
+    dof_adr: np.ndarray
+    actuator_ids: np.ndarray
+    link_body_ids: np.ndarray
+    robot_geom_ids: np.ndarray
+    payload_body_id: int
+    flange_body_id: int
+    slots: tuple[BodySlot, ...]
+
+
+def build_scene(robot: Robot, *, timestep: float = 1e-4, n_body_slots: int = 1) -> Scene:
+    """Compile the scene of ``robot`` with physics step ``timestep`` (s) and ``n_body_slots`` placeholders."""
+    if not (np.isfinite(timestep) and timestep > 0):
+        raise ValueError(f"timestep must be a positive number of seconds, got {timestep!r}")
+    if not isinstance(n_body_slots, int) or n_body_slots < 0:
+        raise ValueError(f"n_body_slots must be a non-negative integer, got {n_body_slots!r}")
+    spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
+    spec.option.timestep = timestep
+    for i, name in enumerate(robot.joint_names):
+        joint = spec.joint(name)
+        joint.armature = robot.armature[i]
+        joint.damping = [robot.damping[i], 0.0, 0.0]  # linear term; mujoco 3.9 also holds nonlinear ones
+        joint.frictionloss = robot.frictionloss[i]
+    for geom in spec.geoms:
+        if geom.contype or geom.conaffinity:
+            geom.contype, geom.conaffinity = 1, 0
+    payload = spec.body(robot.flange_body).add_body(name=PAYLOAD_BODY)
+    payload.mass = 0.0
+    payload.inertia = [0.0, 0.0, 0.0]
+    payload.explicitinertial = True
+    for i in range(n_body_slots):
+        base = spec.worldbody.add_body(
+            name=_slot_name(i) + "_base", mocap=True, pos=PARK_POSITION + np.array([float(i), 0.0, 0.0])
+        )
+        part = base.add_body(name=_slot_name(i), gravcomp=1.0)
+        part.mass = 1.0
+        part.inertia = [1e-3, 1e-3, 1e-3]
+        part.explicitinertial = True
+        part.add_joint(name=_slot_name(i) + "_slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
+        part.add_geom(
+            name=_slot_name(i) + "_geom",
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[0.05, 0, 0],
+            contype=0,
+            conaffinity=0,
+            rgba=[0.9, 0.6, 0.5, 1.0],
+        )
+    model = spec.compile()
+
+    def jid(name: str) -> int:
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+    joints = [jid(n) for n in robot.joint_names]
+    actuators = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in robot.actuator_names]
+    payload_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, PAYLOAD_BODY)
+    first_link = model.jnt_bodyid[joints[0]]
+    slot_bodies = set()
+    slots = []
+    for i in range(n_body_slots):
+        body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, _slot_name(i))
+        joint = jid(_slot_name(i) + "_slide")
+        slots.append(
+            BodySlot(
+                mocap_id=int(model.body_mocapid[model.body_parentid[body]]),
+                body_id=body,
+                geom_id=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, _slot_name(i) + "_geom"),
+                joint_id=joint,
+                qpos_adr=int(model.jnt_qposadr[joint]),
+                dof_adr=int(model.jnt_dofadr[joint]),
+            )
+        )
+        slot_bodies.update([body, model.body_parentid[body]])
+    links = [
+        b
+        for b in range(model.nbody)
+        if b != payload_id and b not in slot_bodies and is_below(model, b, first_link)
+    ]
+    geoms = [
+        g for g in range(model.ngeom) if model.geom_bodyid[g] in set(links) and model.geom_contype[g] == 1
+    ]
+    return Scene(
+        robot=robot,
+        model=model,
+        qpos_adr=model.jnt_qposadr[joints].copy(),
+        dof_adr=model.jnt_dofadr[joints].copy(),
+        actuator_ids=np.array(actuators),
+        link_body_ids=np.array(links),
+        robot_geom_ids=np.array(geoms, dtype=int),
+        payload_body_id=payload_id,
+        flange_body_id=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, robot.flange_body),
+        slots=tuple(slots),
+    )

@@ -1,0 +1,237 @@
+"""Sensor model: joint torque sensors and encoders as a real arm has them, with seeded faults.
+
+Per joint i and sample k (SPEC section 1):
+
+    tau_meas = Q_tau((1 + g_i) tau_J + o_i + n_k)      g_i ~ U(-g, g), o_i ~ U(-o, o), n_k ~ N(0, s^2)
+    q_meas   = Q_q(q)                                 Q_x(v) = delta round(v / delta), delta = resolution
+    q'_meas  = q' + N(0, s_v^2)                        ("drive": the drive's velocity estimate)
+             or (q_meas,k - q_meas,k-1) / dt            ("difference": encoder differencing)
+
+Offsets and gains are drawn once per episode (the paper's sensors had random initial offsets of about
+2 N m); noise every sample. Faults follow a seeded Poisson schedule (`FaultSpec`): a *dropout* holds
+every channel at its last value (a lost bus frame), *stuck* freezes one channel of one joint, *spike*
+adds a one-sample outlier, *drift* adds a ramp that then stays, *nan* makes one channel NaN. The
+schedule is returned as data, so that scoring can tell a detector's fault report from a false alarm.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+
+FAULT_KINDS = ("dropout", "stuck", "spike", "drift", "nan")
+CHANNELS = ("q", "dq", "tau")
+
+
+def _nonneg(name: str, value: float) -> None:
+    if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise ValueError(f"{name} must be a finite non-negative number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """Seeded fault injection.
+
+    Attributes:
+        rate_per_s: expected number of faults per second of episode (Poisson), all kinds together.
+        kinds: fault kinds to draw from, uniformly.
+        duration_s: (min, max) duration of a dropout, stuck, drift or nan fault, s.
+        spike_nm: spike magnitude on a torque channel, N m (q and q' spikes use spike_rad).
+        spike_rad: spike magnitude on a position (rad) or velocity (rad/s) channel.
+        drift_nm_per_s: drift rate on a torque channel, N m/s.
+    """
+
+    rate_per_s: float = 0.0
+    kinds: tuple[str, ...] = FAULT_KINDS
+    duration_s: tuple[float, float] = (0.005, 0.05)
+    spike_nm: float = 20.0
+    spike_rad: float = 0.05
+    drift_nm_per_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        _nonneg("faults.rate_per_s", self.rate_per_s)
+        unknown = set(self.kinds) - set(FAULT_KINDS)
+        if unknown or not self.kinds:
+            raise ValueError(f"faults.kinds must be a non-empty subset of {FAULT_KINDS}, got {self.kinds!r}")
+        lo, hi = self.duration_s
+        _nonneg("faults.duration_s", lo)
+        _nonneg("faults.duration_s", hi)
+        if lo > hi:
+            raise ValueError(f"faults.duration_s must be (min, max) with min <= max, got {self.duration_s}")
+        for name in ("spike_nm", "spike_rad", "drift_nm_per_s"):
+            _nonneg(f"faults.{name}", getattr(self, name))
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One scheduled fault: ``kind`` on ``channel`` of ``joint`` (all joints for a dropout)."""
+
+    kind: str
+    channel: str
+    joint: int
+    t_start: float
+    duration: float
+    magnitude: float
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """Joint sensor quality.
+
+    Attributes:
+        torque_offset_nm: half-width o of the per-joint torque offset U(-o, o), N m.
+        torque_gain_error: half-width g of the per-joint gain error U(-g, g), dimensionless.
+        torque_noise_nm: standard deviation of the white torque noise, N m.
+        torque_resolution_nm: torque quantisation step, N m (0: none).
+        encoder_counts: encoder counts per revolution (0: ideal encoder).
+        velocity: ``"drive"`` (true speed plus noise) or ``"difference"`` (encoder differencing).
+        velocity_noise_rad_s: standard deviation of the drive's velocity noise, rad/s.
+        faults: fault injection.
+    """
+
+    torque_offset_nm: float = 0.0
+    torque_gain_error: float = 0.0
+    torque_noise_nm: float = 0.0
+    torque_resolution_nm: float = 0.0
+    encoder_counts: int = 0
+    velocity: Literal["drive", "difference"] = "drive"
+    velocity_noise_rad_s: float = 0.0
+    faults: FaultSpec = field(default_factory=FaultSpec)
+
+    def __post_init__(self) -> None:
+        for name in ("torque_offset_nm", "torque_noise_nm", "torque_resolution_nm", "velocity_noise_rad_s"):
+            _nonneg(name, getattr(self, name))
+        _nonneg("torque_gain_error", self.torque_gain_error)
+        if self.torque_gain_error >= 1:
+            raise ValueError(f"torque_gain_error must be below 1, got {self.torque_gain_error!r}")
+        if not isinstance(self.encoder_counts, int) or self.encoder_counts < 0:
+            raise ValueError(f"encoder_counts must be a non-negative integer, got {self.encoder_counts!r}")
+        if self.velocity not in ("drive", "difference"):
+            raise ValueError(f"velocity must be 'drive' or 'difference', got {self.velocity!r}")
+        if not isinstance(self.faults, FaultSpec):
+            raise ValueError(f"faults must be a FaultSpec, got {type(self.faults).__name__}")
+
+    @property
+    def encoder_resolution_rad(self) -> float:
+        return 2 * math.pi / self.encoder_counts if self.encoder_counts else 0.0
+
+
+PRESETS: dict[str, SensorSpec] = {
+    "ideal": SensorSpec(),
+    # A torque-sensing cobot: ~2 N m offsets (the paper's sensors), 1% gain error, 0.05 N m noise,
+    # 19-bit encoders, velocity by encoder differencing at the control rate.
+    "realistic": SensorSpec(
+        torque_offset_nm=2.0,
+        torque_gain_error=0.01,
+        torque_noise_nm=0.05,
+        torque_resolution_nm=0.01,
+        encoder_counts=2**19,
+        velocity="difference",
+    ),
+}
+PRESETS["faulty"] = replace(PRESETS["realistic"], faults=FaultSpec(rate_per_s=0.5))
+
+
+def preset(name: str) -> SensorSpec:
+    """The named sensor preset: ``ideal``, ``realistic`` or ``faulty`` (realistic plus faults)."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown sensor preset {name!r}; known: {', '.join(PRESETS)}")
+    return PRESETS[name]
+
+
+def _quantise(value: np.ndarray, step: float) -> np.ndarray:
+    return np.round(value / step) * step if step else value
+
+
+class Sensors:
+    """The sensors of one arm: `reset` draws offsets, gains and the fault schedule; `read` samples."""
+
+    def __init__(self, spec: SensorSpec, dof: int, dt: float) -> None:
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        self.spec, self.dof, self.dt = spec, dof, dt
+        self.offset = np.zeros(dof)
+        self.gain = np.ones(dof)
+        self.faults: tuple[Fault, ...] = ()
+        self._rng = np.random.default_rng(0)
+        self._last: dict[str, np.ndarray] = {}
+        self._stuck: dict[int, float] = {}
+        self._q_prev: np.ndarray | None = None
+
+    def reset(self, rng: np.random.Generator, horizon_s: float) -> tuple[Fault, ...]:
+        """Draw this episode's offsets, gains and fault schedule over ``horizon_s`` seconds."""
+        s, n = self.spec, self.dof
+        self._rng = rng
+        self.offset = rng.uniform(-s.torque_offset_nm, s.torque_offset_nm, n)
+        self.gain = 1.0 + rng.uniform(-s.torque_gain_error, s.torque_gain_error, n)
+        self.faults = self._schedule(rng, horizon_s)
+        self._last, self._stuck, self._q_prev = {}, {}, None
+        return self.faults
+
+    def _schedule(self, rng: np.random.Generator, horizon_s: float) -> tuple[Fault, ...]:
+        f = self.spec.faults
+        count = rng.poisson(f.rate_per_s * horizon_s) if f.rate_per_s else 0
+        faults = []
+        for t in np.sort(rng.uniform(0.0, horizon_s, count)):
+            kind = f.kinds[rng.integers(len(f.kinds))]
+            channel = "all" if kind == "dropout" else CHANNELS[rng.integers(len(CHANNELS))]
+            joint = -1 if kind == "dropout" else int(rng.integers(self.dof))
+            duration = self.dt if kind == "spike" else float(rng.uniform(*f.duration_s))
+            if kind == "spike":
+                magnitude = (f.spike_nm if channel == "tau" else f.spike_rad) * rng.choice([-1.0, 1.0])
+            elif kind == "drift":
+                magnitude = (f.drift_nm_per_s if channel == "tau" else f.spike_rad) * rng.choice([-1.0, 1.0])
+            else:
+                magnitude = 0.0
+            faults.append(Fault(kind, channel, joint, float(t), duration, float(magnitude)))
+        return tuple(faults)
+
+    def read(self, t: float, q: np.ndarray, dq: np.ndarray, tau_J: np.ndarray) -> dict[str, np.ndarray]:
+        """Measured ``q`` (rad), ``dq`` (rad/s) and ``tau`` (N m) at time ``t`` from the true values."""
+        s, rng = self.spec, self._rng
+        tau = self.gain * tau_J + self.offset
+        if s.torque_noise_nm:
+            tau = tau + rng.normal(0.0, s.torque_noise_nm, self.dof)
+        tau = _quantise(tau, s.torque_resolution_nm)
+        q_meas = _quantise(np.asarray(q, dtype=float), s.encoder_resolution_rad)
+        if s.velocity == "difference":
+            dq_meas = np.zeros(self.dof) if self._q_prev is None else (q_meas - self._q_prev) / self.dt
+        else:
+            dq_meas = np.array(dq, dtype=float)
+            if s.velocity_noise_rad_s:
+                dq_meas = dq_meas + rng.normal(0.0, s.velocity_noise_rad_s, self.dof)
+        self._q_prev = q_meas
+        out = {"q": q_meas, "dq": dq_meas, "tau": tau}
+        if self.faults:
+            self._inject(t, out)
+        self._last = {k: v.copy() for k, v in out.items()}
+        return out
+
+    def active_faults(self, t: float) -> list[Fault]:
+        """Faults acting at time ``t`` (a fault acts on [t_start, t_start + duration))."""
+        return [f for f in self.faults if self._acts(f, t)]
+
+    def _acts(self, f: Fault, t: float) -> bool:
+        return f.t_start - 1e-9 <= t < f.t_start + max(f.duration, self.dt) - 1e-9
+
+    def _inject(self, t: float, out: dict[str, np.ndarray]) -> None:
+        for i, f in enumerate(self.faults):
+            if f.kind == "drift" and t >= f.t_start:
+                out[f.channel][f.joint] += f.magnitude * min(t - f.t_start, f.duration)
+                continue
+            if not self._acts(f, t):
+                self._stuck.pop(i, None)
+                continue
+            if f.kind == "dropout" and self._last:
+                for k in out:
+                    out[k][:] = self._last[k]
+            elif f.kind == "stuck":
+                value = self._stuck.setdefault(i, out[f.channel][f.joint])
+                out[f.channel][f.joint] = value
+            elif f.kind == "spike":
+                out[f.channel][f.joint] += f.magnitude
+            elif f.kind == "nan":
+                out[f.channel][f.joint] = np.nan

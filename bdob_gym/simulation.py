@@ -1,0 +1,194 @@
+"""One simulated arm in closed loop: plant -> sensors -> nominal terms -> controller (+ stop) -> plant.
+
+Timing (zero-order hold, SPEC section 1): the controller runs every ``control_dt`` (default 1 ms), the
+physics every ``physics_dt`` (default 0.1 ms). Sample k holds what a real controller has at t_k = k dt:
+``q``, ``dq`` and ``tau`` measured at t_k, where ``tau`` is the joint torque that acted over (t_{k-1}, t_k],
+and ``tau_cmd``, the torque the controller commanded for that same interval (zero at t_0). The stop
+decision taken on sample k acts on the command for (t_k, t_{k+1}]. Ground truth travels beside the
+signals in `Truth`, for scoring only.
+
+The controller needs finite input: when a sensor fault makes a measurement NaN or infinite, the controller
+(not the detector, which must see and report the fault) uses the last finite value of that channel.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from bdob_gym import model_error as model_error_mod
+from bdob_gym import sensors as sensors_mod
+from bdob_gym.control import Controller, ControllerGains, Hold, Trajectory
+from bdob_gym.model_error import ModelError, ModelErrorSpec
+from bdob_gym.nominal import NominalModel, NominalTerms
+from bdob_gym.plant import Plant
+from bdob_gym.robots import catalogue
+from bdob_gym.robots.robot import Robot
+from bdob_gym.robots.scene import build_scene
+from bdob_gym.sensors import Fault, Sensors, SensorSpec
+
+
+@dataclass(frozen=True)
+class Signals:
+    """What a detector sees at one control step (SI units: s, rad, rad/s, N m)."""
+
+    t: float
+    dt: float
+    q: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    tau_cmd: np.ndarray
+
+
+@dataclass(frozen=True)
+class Truth:
+    """Ground truth at the same instant, for scoring only."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    tau_J: np.ndarray
+    tau_ext: np.ndarray
+    faults: tuple[Fault, ...]
+    stopped: bool
+
+
+@dataclass(frozen=True)
+class Sample:
+    signals: Signals
+    truth: Truth
+    terms: NominalTerms
+
+
+class ArmSimulation:
+    """A catalogue arm with model error, imperfect sensors and a nominal-model controller.
+
+    Args:
+        robot: a `Robot` or a catalogue name.
+        model_error: a `ModelErrorSpec` or a preset name (``exact``, ``moderate``, ``paper``, ``paper_sim``).
+        sensors: a `SensorSpec` or a preset name (``ideal``, ``realistic``, ``faulty``).
+        trajectory: the task reference; default: hold the home pose.
+        control_dt: control period, s (default 1 ms).
+        physics_dt: physics step, s (default 0.1 ms); ``control_dt`` must be a whole multiple of it.
+        gains, controller_mode, stop_time_s: see `bdob_gym.control.Controller`.
+        horizon_s: episode length over which the fault schedule is drawn, s.
+        n_body_slots: body-part placeholders in the scene (`bdob_gym.robots.scene`).
+    """
+
+    def __init__(
+        self,
+        robot: Robot | str,
+        *,
+        model_error: ModelErrorSpec | str = "exact",
+        sensors: SensorSpec | str = "ideal",
+        trajectory: Trajectory | None = None,
+        control_dt: float = 1e-3,
+        physics_dt: float = 1e-4,
+        gains: ControllerGains | None = None,
+        controller_mode: str = "computed_torque",
+        stop_time_s: float = 0.2,
+        horizon_s: float = 10.0,
+        n_body_slots: int = 1,
+    ) -> None:
+        self.robot = catalogue.make(robot) if isinstance(robot, str) else robot
+        if not isinstance(self.robot, Robot):
+            raise ValueError(f"robot must be a Robot or a catalogue name, got {robot!r}")
+        self.error_spec = model_error_mod.preset(model_error) if isinstance(model_error, str) else model_error
+        if not isinstance(self.error_spec, ModelErrorSpec):
+            raise ValueError(f"model_error must be a ModelErrorSpec or a preset name, got {model_error!r}")
+        self.sensor_spec = sensors_mod.preset(sensors) if isinstance(sensors, str) else sensors
+        if not isinstance(self.sensor_spec, SensorSpec):
+            raise ValueError(f"sensors must be a SensorSpec or a preset name, got {sensors!r}")
+        for name, value in (("control_dt", control_dt), ("physics_dt", physics_dt), ("horizon_s", horizon_s)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
+        ratio = control_dt / physics_dt
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValueError(
+                f"control_dt ({control_dt}) must be a whole multiple of physics_dt ({physics_dt})"
+            )
+        self.control_dt, self.physics_dt, self.horizon_s = (
+            float(control_dt),
+            float(physics_dt),
+            float(horizon_s),
+        )
+        self.n_substeps = round(ratio)
+        self.scene = build_scene(self.robot, timestep=physics_dt, n_body_slots=n_body_slots)
+        self.plant = Plant(self.scene)
+        self.nominal = NominalModel(self.robot)
+        self.sensors = Sensors(self.sensor_spec, self.robot.dof, self.control_dt)
+        self.controller = Controller(
+            self.robot,
+            trajectory or Hold(self.robot.home.copy()),
+            gains=gains,
+            mode=controller_mode,  # type: ignore[arg-type]
+            stop_time_s=stop_time_s,
+            M_home=self.nominal.mass_matrix(self.robot.home),
+        )
+        self.model_error: ModelError | None = None
+        self.rng = np.random.default_rng(0)
+        self.step_index = 0
+        self._sample: Sample | None = None
+        self._finite: dict[str, np.ndarray] = {}
+
+    @property
+    def time(self) -> float:
+        return self.step_index * self.control_dt
+
+    def reset(self, seed: int | None = None, *, model_error: ModelError | None = None) -> Sample:
+        """Draw the true plant and the sensors from ``seed`` and return the first sample (t = 0)."""
+        self.rng = np.random.default_rng(seed)
+        error_rng, sensor_rng = self.rng.spawn(2)
+        self.model_error = model_error or self.error_spec.sample(self.scene, error_rng)
+        self.plant.set_model_error(self.model_error)
+        q0, dq0, _ = self.controller.task.sample(0.0)
+        self.plant.reset(q0, dq0)
+        self.controller.reset()
+        self.sensors.reset(sensor_rng, self.horizon_s)
+        self.step_index = 0
+        self._finite = {}
+        self._sample = self._read(tau_cmd=np.zeros(self.robot.dof))
+        return self._sample
+
+    def step(self, stop: bool = False) -> Sample:
+        """Advance one control step; ``stop=True`` starts (or keeps) the stop reaction."""
+        if self._sample is None:
+            raise RuntimeError("call reset() before step()")
+        t, terms = self._sample.signals.t, self._sample.terms
+        if stop:
+            self.controller.stop(t, terms)
+        tau_cmd = self.controller.torque(t, terms)
+        self.plant.step(tau_cmd, self.n_substeps)
+        self.step_index += 1
+        self._sample = self._read(tau_cmd)
+        return self._sample
+
+    def _read(self, tau_cmd: np.ndarray) -> Sample:
+        t = self.time
+        plant = self.plant
+        q, dq = plant.q, plant.dq
+        meas = self.sensors.read(t, q, dq, plant.tau_J)
+        q_c, dq_c = self._last_finite("q", meas["q"]), self._last_finite("dq", meas["dq"])
+        terms = self.nominal.terms(q_c, dq_c)
+        signals = Signals(
+            t=t, dt=self.control_dt, q=meas["q"], dq=meas["dq"], tau=meas["tau"], tau_cmd=tau_cmd
+        )
+        truth = Truth(
+            q=q,
+            dq=dq,
+            tau_J=plant.tau_J.copy(),
+            tau_ext=plant.external_torque(),
+            faults=tuple(self.sensors.active_faults(t)),
+            stopped=self.controller.stopped,
+        )
+        return Sample(signals=signals, truth=truth, terms=terms)
+
+    def _last_finite(self, channel: str, value: np.ndarray) -> np.ndarray:
+        last = self._finite.get(channel)
+        if last is None:
+            last = np.where(np.isfinite(value), value, 0.0)
+        else:
+            last = np.where(np.isfinite(value), value, last)
+        self._finite[channel] = last
+        return last

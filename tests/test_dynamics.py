@@ -1,0 +1,84 @@
+"""The nominal model (Pinocchio) against the plant (MuJoCo) on the same arm with the exact model.
+
+MuJoCo conventions (SPEC section 7): mj_inverse adds joint damping D q'; the catalogue Coulomb friction is an
+explicit force in the plant (qfrc_applied), so the torque that produces q'' is
+qfrc_inverse + F_c tanh(q'/v_eps).
+"""
+
+import mujoco
+import numpy as np
+import pytest
+
+from bdob_gym import robots
+from bdob_gym.model_error import preset
+from bdob_gym.nominal import NominalModel, coulomb_friction
+from bdob_gym.plant import Plant
+from bdob_gym.robots.scene import build_scene
+
+TOL = 1e-8  # N m, kg m^2
+
+
+def random_states(robot, rng, count=20):
+    span = robot.q_max - robot.q_min
+    for _ in range(count):
+        q = robot.q_min + span * rng.uniform(0.05, 0.95, robot.dof)
+        yield q, rng.uniform(-2, 2, robot.dof), rng.uniform(-5, 5, robot.dof)
+
+
+@pytest.fixture(scope="module", params=robots.names())
+def pair(request):
+    robot = robots.make(request.param)
+    plant = Plant(build_scene(robot))
+    plant.set_model_error(preset("exact").sample(plant.scene, np.random.default_rng(0)))
+    return robot, plant, NominalModel(robot)
+
+
+def test_mass_matrix_gravity_and_inverse_dynamics_agree(pair):
+    robot, plant, nominal = pair
+    model, data, dofs = plant.model, plant.data, plant.scene.dof_adr
+    full = np.zeros((model.nv, model.nv))
+    for q, dq, ddq in random_states(robot, np.random.default_rng(1)):
+        plant.reset(q, dq)
+        data.qacc[:] = 0.0
+        data.qacc[dofs] = ddq
+        mujoco.mj_inverse(model, data)
+        tau_mj = data.qfrc_inverse[dofs] + coulomb_friction(plant.coulomb, dq)
+        np.testing.assert_allclose(nominal.inverse_dynamics(q, dq, ddq), tau_mj, rtol=0, atol=TOL)
+        mujoco.mj_fullM(model, full, data.qM)
+        terms = nominal.terms(q, dq)
+        np.testing.assert_allclose(terms.M, full[np.ix_(dofs, dofs)], rtol=0, atol=TOL)
+        # Gravity: inverse dynamics at rest with zero acceleration.
+        plant.reset(q)
+        data.qacc[:] = 0.0
+        mujoco.mj_inverse(model, data)
+        np.testing.assert_allclose(terms.G, data.qfrc_inverse[dofs], rtol=0, atol=TOL)
+        # C q' + G + tau_f + M q'' is the inverse dynamics.
+        tau = terms.M @ ddq + terms.Cdq + terms.G + terms.friction
+        np.testing.assert_allclose(tau, tau_mj, rtol=0, atol=TOL)
+
+
+def test_coriolis_matrix_makes_mdot_minus_2c_skew(pair):
+    """Passivity of the Coriolis matrix (De Luca & Mattone 2005 rely on it): M' - 2C is skew-symmetric."""
+    robot, _, nominal = pair
+    h = 1e-6
+    for q, dq, _ in random_states(robot, np.random.default_rng(2), count=5):
+        m_dot = (nominal.mass_matrix(q + h * dq) - nominal.mass_matrix(q - h * dq)) / (2 * h)
+        N = m_dot - 2 * nominal.terms(q, dq).C
+        assert np.max(np.abs(N + N.T)) < 1e-6 * max(1.0, np.max(np.abs(m_dot)))
+        terms = nominal.terms(q, dq)
+        np.testing.assert_allclose(terms.p, terms.M @ dq)
+        np.testing.assert_allclose(terms.CTdq, terms.C.T @ dq)
+
+
+def test_forward_dynamics_reproduces_the_commanded_acceleration(pair):
+    """Torque from the nominal inverse dynamics drives the exact plant at the stated acceleration."""
+    robot, plant, nominal = pair
+    model, data, dofs = plant.model, plant.data, plant.scene.dof_adr
+    for q, dq, ddq in random_states(robot, np.random.default_rng(3), count=5):
+        plant.reset(q, dq)
+        # Applied directly as a generalized force, so the actuators' torque limits do not clip it.
+        tau = nominal.inverse_dynamics(q, dq, ddq)
+        data.qfrc_applied[dofs] = tau - coulomb_friction(plant.coulomb, dq)
+        mujoco.mj_forward(model, data)
+        scale = max(1.0, np.max(np.abs(ddq)))
+        np.testing.assert_allclose(data.qacc[dofs], ddq, rtol=0, atol=1e-6 * scale)

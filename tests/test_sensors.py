@@ -1,0 +1,117 @@
+"""Sensor statistics against their spec, fault injection, validation."""
+
+import math
+
+import numpy as np
+import pytest
+
+from bdob_gym.sensors import FaultSpec, Sensors, SensorSpec, preset
+
+N = 7
+
+
+def test_offsets_gains_and_noise_match_the_spec():
+    spec = SensorSpec(torque_offset_nm=2.0, torque_gain_error=0.05, torque_noise_nm=0.1)
+    sensors = Sensors(spec, N, 1e-3)
+    offsets, gains = [], []
+    for seed in range(400):
+        sensors.reset(np.random.default_rng(seed), 1.0)
+        offsets.append(sensors.offset)
+        gains.append(sensors.gain)
+    offsets, gains = np.concatenate(offsets), np.concatenate(gains)
+    # U(-2, 2): mean 0, std 2/sqrt(3), bounded; 2800 draws, 5 standard errors.
+    assert abs(offsets.mean()) < 5 * (2 / math.sqrt(3)) / math.sqrt(offsets.size)
+    assert offsets.std() == pytest.approx(2 / math.sqrt(3), rel=0.05)
+    assert np.max(np.abs(offsets)) <= 2.0 and np.max(np.abs(offsets)) > 1.95
+    assert gains.std() == pytest.approx(0.05 / math.sqrt(3), rel=0.05)
+    # White noise: std as stated and uncorrelated between samples.
+    sensors.reset(np.random.default_rng(1), 1.0)
+    tau_J = np.full(N, 3.0)
+    samples = np.array([sensors.read(0.0, np.zeros(N), np.zeros(N), tau_J)["tau"] for _ in range(20000)])
+    expected_mean = sensors.gain * tau_J + sensors.offset
+    np.testing.assert_allclose(samples.mean(axis=0), expected_mean, atol=5 * 0.1 / math.sqrt(20000))
+    np.testing.assert_allclose(samples.std(axis=0), 0.1, rtol=0.03)
+    noise = samples[:, 0] - expected_mean[0]
+    assert abs(np.corrcoef(noise[:-1], noise[1:])[0, 1]) < 0.03
+
+
+def test_quantisation_and_encoder_differencing():
+    spec = SensorSpec(torque_resolution_nm=0.01, encoder_counts=2**12, velocity="difference")
+    sensors = Sensors(spec, 1, 1e-3)
+    sensors.reset(np.random.default_rng(0), 1.0)
+    delta = 2 * np.pi / 2**12
+    rng = np.random.default_rng(5)
+    q_prev = None
+    for _ in range(500):
+        q = rng.uniform(-3, 3, 1)
+        out = sensors.read(0.0, q, np.zeros(1), rng.uniform(-5, 5, 1))
+        assert abs(out["q"][0] - q[0]) <= delta / 2 + 1e-15
+        assert out["q"][0] / delta == pytest.approx(round(out["q"][0] / delta), abs=1e-9)
+        assert out["tau"][0] / 0.01 == pytest.approx(round(out["tau"][0] / 0.01), abs=1e-9)
+        if q_prev is not None:
+            assert out["dq"][0] == pytest.approx((out["q"][0] - q_prev) / 1e-3)
+        q_prev = out["q"][0]
+
+
+def test_fault_schedule_rate_and_effects():
+    spec = SensorSpec(faults=FaultSpec(rate_per_s=20.0))
+    sensors = Sensors(spec, N, 1e-3)
+    counts = [len(sensors.reset(np.random.default_rng(s), 10.0)) for s in range(50)]
+    assert np.mean(counts) == pytest.approx(200, rel=0.05)  # Poisson(rate * horizon)
+    faults = sensors.reset(np.random.default_rng(11), 10.0)
+    assert {f.kind for f in faults} == {"dropout", "stuck", "spike", "drift", "nan"}
+    seen = {kind: False for kind in ("nan", "spike", "stuck")}
+    for k in range(10000):
+        t = k * 1e-3
+        value = float(k)
+        out = sensors.read(t, np.full(N, value * 1e-3), np.full(N, 1.0), np.full(N, value))
+        for f in sensors.active_faults(t):
+            if f.kind == "nan":
+                assert np.isnan(out[f.channel][f.joint])
+                seen["nan"] = True
+            elif f.kind == "spike" and not sensors.active_faults(t)[1:]:
+                assert out["tau"][f.joint] != value or f.channel != "tau"
+                seen["spike"] = True
+            elif (
+                f.kind == "stuck"
+                and f.channel == "tau"
+                and t > f.t_start + 2e-3
+                and len(sensors.active_faults(t)) == 1
+            ):
+                assert out["tau"][f.joint] < value
+                seen["stuck"] = True
+    assert all(seen.values())
+
+
+def test_ideal_sensors_are_exact():
+    sensors = Sensors(preset("ideal"), N, 1e-3)
+    sensors.reset(np.random.default_rng(0), 1.0)
+    q, dq, tau = np.arange(N) * 0.1, np.arange(N) * 0.2, np.arange(N) * 1.5
+    out = sensors.read(0.0, q, dq, tau)
+    np.testing.assert_array_equal(out["q"], q)
+    np.testing.assert_array_equal(out["dq"], dq)
+    np.testing.assert_array_equal(out["tau"], tau)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"torque_offset_nm": -1.0}, "torque_offset_nm must be a finite non-negative"),
+        ({"torque_noise_nm": float("nan")}, "torque_noise_nm must be a finite non-negative"),
+        ({"torque_gain_error": 1.5}, "torque_gain_error must be below 1"),
+        ({"encoder_counts": -3}, "encoder_counts must be a non-negative integer"),
+        ({"velocity": "magic"}, "velocity must be 'drive' or 'difference'"),
+    ],
+)
+def test_bad_sensor_spec_names_the_parameter(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        SensorSpec(**kwargs)
+
+
+def test_bad_fault_spec_names_the_parameter():
+    with pytest.raises(ValueError, match="faults.kinds"):
+        FaultSpec(kinds=("gremlin",))
+    with pytest.raises(ValueError, match="faults.rate_per_s"):
+        FaultSpec(rate_per_s=-1)
+    with pytest.raises(ValueError, match="unknown sensor preset"):
+        preset("perfect")
