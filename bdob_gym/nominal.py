@@ -20,8 +20,12 @@ import numpy as np
 
 from bdob_gym.robots.robot import Robot
 
-COULOMB_VELOCITY = 1e-2
-"""v_eps (rad/s) of the smooth Coulomb friction F_c tanh(q' / v_eps), shared by plant and nominal model."""
+COULOMB_VELOCITY = 0.05
+"""v_eps (rad/s) of the smooth Coulomb friction F_c tanh(q' / v_eps), shared by plant and nominal model.
+
+0.05 rad/s (about 3 deg/s) is the width of the Stribeck zone of identified harmonic-drive friction models;
+it is also resolved by 1 kHz samples, so that a momentum observer with the exact model stays below
+1e-6 N m (a narrower zone puts its curvature beyond what 1 ms samples can integrate)."""
 
 
 def coulomb_friction(coulomb: np.ndarray, dq: np.ndarray) -> np.ndarray:

@@ -46,6 +46,7 @@ class Plant:
         self.catalogue = CatalogueValues.of(self.model)
         self.coulomb = self._catalogue_coulomb.copy()
         self.tau_J = np.zeros(self.robot.dof)
+        self._fresh = True
         self._jacp = np.zeros((3, self.model.nv))
         self._jacr = np.zeros((3, self.model.nv))
         self._efc = np.zeros(0)
@@ -67,6 +68,7 @@ class Plant:
         self.data.qpos[self._qpos] = q
         self.data.qvel[self._dofs] = 0.0 if dq is None else dq
         self.tau_J[:] = 0.0
+        self._fresh = True
         mujoco.mj_forward(self.model, self.data)
 
     @property
@@ -90,8 +92,14 @@ class Plant:
         self.tau_J[:] = tau
         data, dofs = self.data, self._dofs
         data.ctrl[self.scene.actuator_ids] = tau
+        h = self.model.opt.timestep
         for _ in range(n_substeps):
-            data.qfrc_applied[dofs] = -coulomb_friction(self.coulomb, data.qvel[dofs])
+            # Coulomb friction at the substep's midpoint speed (predicted with the last acceleration), so
+            # that holding it over the substep errs by O(h^2), not O(h). Right after a reset the last
+            # acceleration is that of the unactuated arm, so the first substep uses the current speed.
+            v_mid = data.qvel[dofs] + (0.0 if self._fresh else 0.5 * h) * data.qacc[dofs]
+            self._fresh = False
+            data.qfrc_applied[dofs] = -coulomb_friction(self.coulomb, v_mid)
             mujoco.mj_step(self.model, data)
         return tau
 

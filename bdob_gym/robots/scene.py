@@ -69,14 +69,32 @@ class Scene:
     slots: tuple[BodySlot, ...]
 
 
-def build_scene(robot: Robot, *, timestep: float = 1e-4, n_body_slots: int = 1) -> Scene:
-    """Compile the scene of ``robot`` with physics step ``timestep`` (s) and ``n_body_slots`` placeholders."""
+INTEGRATORS = {
+    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
+
+
+def build_scene(
+    robot: Robot, *, timestep: float = 1e-4, n_body_slots: int = 1, integrator: str = "RK4"
+) -> Scene:
+    """Compile the scene of ``robot`` with physics step ``timestep`` (s) and ``n_body_slots`` placeholders.
+
+    The default integrator is RK4: with MuJoCo's semi-implicit Euler at 0.1 ms the plant's trajectory
+    departs from the continuous dynamics enough for an exact-model momentum observer to read about
+    4e-4 N m of phantom torque on the paper's cycle; with RK4 it reads below 1e-6 N m (measured,
+    ``tests/test_detectors.py``).
+    """
     if not (np.isfinite(timestep) and timestep > 0):
         raise ValueError(f"timestep must be a positive number of seconds, got {timestep!r}")
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator must be one of {', '.join(INTEGRATORS)}, got {integrator!r}")
     if not isinstance(n_body_slots, int) or n_body_slots < 0:
         raise ValueError(f"n_body_slots must be a non-negative integer, got {n_body_slots!r}")
     spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
     spec.option.timestep = timestep
+    spec.option.integrator = INTEGRATORS[integrator]
     for i, name in enumerate(robot.joint_names):
         joint = spec.joint(name)
         joint.armature = robot.armature[i]
