@@ -74,7 +74,8 @@ def main(seed: int = 0) -> None:
     np.set_printoptions(precision=3, suppress=True)
     print("bdob-gym demo: planar2 holds home with an unmodelled 5 kg payload (model error 'paper_sim')")
     print(
-        f"  contact on link 1 at t = {CONTACT_ONSET_S} s, point {r.contact_point_m} m, peak {r.peak_force_n:.1f} N"
+        f"  contact on link 1 at t = {CONTACT_ONSET_S} s, point {r.contact_point_m} m, "
+        f"peak {r.peak_force_n:.1f} N"
     )
     print(f"  true external joint torque, peak |tau_ext|     : {r.peak_tau_ext_nm} N m")
     print(f"  naive detector (tau - nominal model) at rest   : {r.model_error_nm} N m   <- the model error")

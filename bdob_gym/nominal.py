@@ -46,6 +46,7 @@ class NominalTerms:
         Cdq: C(q, q') q'.
         CTdq: C(q, q')^T q' (the momentum observer's term, De Luca & Mattone 2005).
         friction: nominal friction torque tau_f(q').
+        potential: gravitational potential energy U_g(q), J (the energy observer's term).
     """
 
     q: np.ndarray
@@ -57,6 +58,39 @@ class NominalTerms:
     Cdq: np.ndarray
     CTdq: np.ndarray
     friction: np.ndarray
+    potential: float
+
+
+@dataclass(frozen=True)
+class TermsBatch:
+    """`NominalTerms` of a whole recording, stacked along the first axis (T samples)."""
+
+    M: np.ndarray
+    C: np.ndarray
+    G: np.ndarray
+    p: np.ndarray
+    Cdq: np.ndarray
+    CTdq: np.ndarray
+    friction: np.ndarray
+    potential: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.G)
+
+    def at(self, k: int, q: np.ndarray, dq: np.ndarray) -> NominalTerms:
+        """Sample ``k`` as `NominalTerms` (for online replay of a recording)."""
+        return NominalTerms(
+            q=q,
+            dq=dq,
+            M=self.M[k],
+            C=self.C[k],
+            G=self.G[k],
+            p=self.p[k],
+            Cdq=self.Cdq[k],
+            CTdq=self.CTdq[k],
+            friction=self.friction[k],
+            potential=float(self.potential[k]),
+        )
 
 
 class NominalModel:
@@ -103,7 +137,44 @@ class NominalModel:
         C = pin.computeCoriolisMatrix(model, data, q, dq).copy()
         G = pin.computeGeneralizedGravity(model, data, q).copy()
         return NominalTerms(
-            q=q, dq=dq, M=M, C=C, G=G, p=M @ dq, Cdq=C @ dq, CTdq=C.T @ dq, friction=self.friction(dq)
+            q=q,
+            dq=dq,
+            M=M,
+            C=C,
+            G=G,
+            p=M @ dq,
+            Cdq=C @ dq,
+            CTdq=C.T @ dq,
+            friction=self.friction(dq),
+            potential=float(pin.computePotentialEnergy(model, data, q)),
+        )
+
+    def terms_batch(self, q: np.ndarray, dq: np.ndarray) -> TermsBatch:
+        """`terms` for every row of ``q`` and ``dq`` (T x n), computed once for all detectors.
+
+        Rows that are not finite (sensor faults) get NaN terms; detectors treat those samples as faults.
+        """
+        q, dq = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
+        T, n = q.shape
+        M, C = np.full((T, n, n), np.nan), np.full((T, n, n), np.nan)
+        G, potential = np.full((T, n), np.nan), np.full(T, np.nan)
+        pin, model, data = self._pin, self.model, self.data
+        finite = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(dq), axis=1)
+        for k in np.flatnonzero(finite):
+            M[k] = pin.crba(model, data, q[k])
+            C[k] = pin.computeCoriolisMatrix(model, data, q[k], dq[k])
+            G[k] = pin.computeGeneralizedGravity(model, data, q[k])
+            potential[k] = pin.computePotentialEnergy(model, data, q[k])
+        M = np.triu(M) + np.transpose(np.triu(M, 1), (0, 2, 1))
+        return TermsBatch(
+            M=M,
+            C=C,
+            G=G,
+            p=np.einsum("tij,tj->ti", M, dq),
+            Cdq=np.einsum("tij,tj->ti", C, dq),
+            CTdq=np.einsum("tji,tj->ti", C, dq),
+            friction=self.friction(dq),
+            potential=potential,
         )
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:

@@ -122,21 +122,27 @@ class SensorSpec:
 PRESETS: dict[str, SensorSpec] = {
     "ideal": SensorSpec(),
     # A torque-sensing cobot: ~2 N m offsets (the paper's sensors), 1% gain error, 0.05 N m noise,
-    # 19-bit encoders, velocity by encoder differencing at the control rate.
+    # 20-bit joint encoders, velocity from the drive (motor-side encoder through the gear) with
+    # 0.002 rad/s noise.
     "realistic": SensorSpec(
         torque_offset_nm=2.0,
         torque_gain_error=0.01,
         torque_noise_nm=0.05,
         torque_resolution_nm=0.01,
-        encoder_counts=2**19,
-        velocity="difference",
+        encoder_counts=2**20,
+        velocity="drive",
+        velocity_noise_rad_s=0.002,
     ),
 }
+# The same with the joint velocity by differencing the 20-bit joint encoder at the control rate: a
+# 0.006 rad/s quantisation step in q', the harshest input for momentum-based detectors.
+PRESETS["differenced"] = replace(PRESETS["realistic"], velocity="difference", velocity_noise_rad_s=0.0)
 PRESETS["faulty"] = replace(PRESETS["realistic"], faults=FaultSpec(rate_per_s=0.5))
 
 
 def preset(name: str) -> SensorSpec:
-    """The named sensor preset: ``ideal``, ``realistic`` or ``faulty`` (realistic plus faults)."""
+    """The named sensor preset: ``ideal``, ``realistic``, ``differenced`` (encoder differencing) or
+    ``faulty`` (realistic plus faults)."""
     if name not in PRESETS:
         raise ValueError(f"unknown sensor preset {name!r}; known: {', '.join(PRESETS)}")
     return PRESETS[name]

@@ -1,0 +1,93 @@
+"""The band-pass family (Jung et al., IEEE CASE 2012 and J. Mech. Sci. Technol. 2014): a base estimate
+(model-compensated momentum residual or model-free DOB) passed through
+
+    Q_band(s) = s K_noise / ((s + K_noise)(s + w_c))
+
+realised as the base residual with gain K_noise (the low-pass part; order 1 as in eq. 20, or a
+second-order Butterworth at K_noise) followed by the first-order high-pass s / (s + w_c), Tustin-discretised
+with a corner that may change every sample (`bdob_gym.detectors.filters.HighPass1`). The high-pass removes
+what changes slower than w_c: the sensor offset, gravity and, when w_c follows the arm's speed, the model
+error, whose spectrum ends at 2(n - 1) w_max (Table 1, `bdob_gym.analysis`).
+
+Subclasses choose the corner: `FixedBandDOB` (constant w_L) and `BdDOB` (V w_max(t) + U).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bdob_gym.detectors.base import Detector, Recording
+from bdob_gym.detectors.dob import diagonal_inertia
+from bdob_gym.detectors.filters import Butterworth2, HighPass1, LowPass1, _positive, check_lowpass
+from bdob_gym.detectors.residual import BASES, Increment, slice_terms
+from bdob_gym.nominal import NominalTerms, TermsBatch
+
+
+def check_band(params) -> None:
+    """Shared validation of band parameters (``base``, ``k_noise``, ``order``, ``discretisation``,
+    ``dt_max``)."""
+    if params.base not in BASES:
+        raise ValueError(f"base must be one of {BASES}, got {params.base!r}")
+    check_lowpass("k_noise", params.k_noise, params.discretisation, params.dt_max)
+    if params.order not in (1, 2):
+        raise ValueError(f"order must be 1 (eq. 20) or 2 (Butterworth), got {params.order!r}")
+    if params.k_noise * params.dt_max >= math.pi:
+        raise ValueError(f"k_noise must lie below the Nyquist frequency pi / dt_max, got {params.k_noise}")
+    if params.inertia is not None:
+        _positive("inertia", params.inertia)
+
+
+class BandPassDetector(Detector):
+    """Base estimate -> low-pass at K_noise -> high-pass at ``corner(dq)``."""
+
+    def _setup(self) -> None:
+        n, p = self.robot.dof, self.params
+        self.needs_terms = p.base == "momentum"
+        inertia = diagonal_inertia(self, p.inertia) if p.base == "dob" else np.zeros(n)
+        self.increment = Increment(p.base, inertia)
+        self.lowpass = (
+            LowPass1(np.full(n, float(p.k_noise)), p.discretisation)
+            if p.order == 1
+            else Butterworth2(float(p.k_noise))
+        )
+        self.highpass = HighPass1()
+        self._reset_state()
+
+    def corner(self, dq: np.ndarray) -> np.ndarray | float:
+        """High-pass corner w_c, rad/s, for measured speeds ``dq`` (one row or T rows)."""
+        raise NotImplementedError
+
+    def _reset_state(self) -> None:
+        n = self.robot.dof
+        self.low = np.zeros(n)  # low-pass output (order 1)
+        self.state = np.zeros((2, n))  # Butterworth state (order 2)
+        self.y = np.zeros(n)
+
+    def _init(self, t, q, dq, tau, terms: NominalTerms | None) -> None:
+        self.increment.init(dq, terms)
+        self._reset_state()
+
+    def _step(self, t, dt, q, dq, tau, tau_cmd, terms) -> np.ndarray:
+        x = self.increment.step(dt, dq, tau, terms) / dt
+        low_prev = self.low
+        if self.params.order == 1:
+            self.low = self.lowpass.step(self.low, x, dt)
+        else:
+            self.low = self.lowpass.step(self.state, x, dt)
+        self.y = self.highpass.step(self.y, self.low, low_prev, float(self.corner(dq)), dt)
+        return self.y
+
+    def _run(self, rec: Recording, terms: TermsBatch | None, start: int, stop: int) -> np.ndarray:
+        n = self.robot.dof
+        dt = float(rec.t[start + 1] - rec.t[start])
+        u = self.increment.run(rec.dq[start:stop], rec.tau[start:stop], slice_terms(terms, start, stop), dt)
+        if self.params.order == 1:
+            low = self.lowpass.run(u / dt, dt, np.zeros(n))
+        else:
+            low, _ = self.lowpass.run(u / dt, dt, np.zeros((2, n)))
+        corner = np.broadcast_to(self.corner(rec.dq[start + 1 : stop]), (stop - start - 1,))
+        out = np.zeros((stop - start, n))
+        out[1:] = self.highpass.run(low, np.zeros(n), np.zeros(n), corner, dt)
+        return out

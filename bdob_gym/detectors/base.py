@@ -1,0 +1,382 @@
+"""The detector interface: joint signals and the nominal model in, an estimate and a stop signal out.
+
+A detector sees only what a real controller has (time, q, q', measured joint torque, optionally the
+commanded torque) and the *nominal* model, never the simulator or ground truth, so it runs unchanged on a
+log from a real robot. Its signal converges to +tau_ext (N m per joint; the energy observer: W) when the
+model is exact.
+
+Life cycle: ``reset(t, q, dq, tau)`` with the first sample, then ``update(t, q, dq, tau, tau_cmd)`` once
+per control step; ``evaluate(recording)`` scores a whole recorded episode offline, vectorised, with the
+same numbers as stepping online (within 1e-9).
+
+Fail-safe: a NaN or infinite value, a wrong shape, an implausible magnitude or a non-increasing time stamp
+never raises from ``update``: the output has ``alarm=True`` and ``fault`` says why; the estimator restarts
+from the next valid sample (its integrals cannot bridge a sample it could not trust). Bad *parameters*
+raise ``ValueError`` at construction, naming the parameter.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from bdob_gym.nominal import NominalModel, NominalTerms, TermsBatch
+from bdob_gym.robots.robot import Robot
+
+# Magnitudes no sensor of an arm produces: beyond them an input is a fault, not a measurement.
+PLAUSIBLE = {"q": 1e3, "dq": 1e3, "tau": 1e5, "tau_cmd": 1e5}  # rad, rad/s, N m, N m
+
+
+@dataclass(frozen=True)
+class DetectorOutput:
+    """One update's result.
+
+    Attributes:
+        signal: the estimate per channel (N m per joint; W for the energy observer).
+        threshold: collision threshold per channel (inf while uncalibrated).
+        alarm: the stop signal: a collision, or a fault.
+        level: 0 nothing, 1 contact (above the contact threshold), 2 collision (alarm).
+        fault: why the input could not be trusted, or None.
+    """
+
+    signal: np.ndarray
+    threshold: np.ndarray
+    alarm: bool
+    level: int = 0
+    fault: str | None = None
+
+
+@dataclass(frozen=True)
+class StopRule:
+    """Stop decision over a detector's signal.
+
+    alarm at sample k when ``|y_i| > thresholds_i`` for some channel i in each of the last ``debounce``
+    samples; ``contact_thresholds`` (optional, lower) mark a contact level 1 that does not stop the arm,
+    as industrial arms offer (e.g. Franka's lower "contact" and upper "collision" torque thresholds).
+
+    Attributes:
+        thresholds: collision threshold per channel, or None (uncalibrated: never a collision alarm).
+        contact_thresholds: contact threshold per channel, or None.
+        debounce: consecutive samples above threshold needed, >= 1.
+    """
+
+    thresholds: np.ndarray | None = None
+    contact_thresholds: np.ndarray | None = None
+    debounce: int = 1
+
+    def __post_init__(self) -> None:
+        for name in ("thresholds", "contact_thresholds"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            array = np.atleast_1d(np.asarray(value, dtype=float))
+            if not np.all(np.isfinite(array)) or np.any(array <= 0):
+                raise ValueError(f"{name} must be positive and finite, got {value!r}")
+            object.__setattr__(self, name, array)
+        if not isinstance(self.debounce, int) or self.debounce < 1:
+            raise ValueError(f"debounce must be an integer >= 1, got {self.debounce!r}")
+        if self.thresholds is not None and self.contact_thresholds is not None:
+            if np.any(np.broadcast_to(self.contact_thresholds, self.thresholds.shape) > self.thresholds):
+                raise ValueError("contact_thresholds must not exceed thresholds")
+
+    def check(self, channels: int) -> None:
+        for name in ("thresholds", "contact_thresholds"):
+            value = getattr(self, name)
+            if value is not None and value.shape not in ((1,), (channels,)):
+                raise ValueError(f"{name} has shape {value.shape}, expected ({channels},) or a scalar")
+
+    def levels(self, signal: np.ndarray) -> np.ndarray:
+        """Level (0, 1, 2) of every row of ``signal`` (T x channels), with debounce, vectorised."""
+        magnitude = np.abs(signal)
+        level = np.zeros(len(signal), dtype=np.int8)
+        if self.contact_thresholds is not None:
+            level[np.any(magnitude > self.contact_thresholds, axis=1)] = 1
+        if self.thresholds is not None:
+            above = np.any(magnitude > self.thresholds, axis=1)
+            if self.debounce > 1:
+                run = np.convolve(above.astype(int), np.ones(self.debounce, dtype=int))[: len(above)]
+                above = run >= self.debounce
+            level[above] = 2
+        return level
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A recorded episode as a real robot's log has it: rows are control steps (SI units).
+
+    ``t`` (T,), ``q``, ``dq``, ``tau`` (T, n), ``tau_cmd`` (T, n) or None.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    tau_cmd: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.t, dtype=float)
+        if t.ndim != 1 or len(t) < 1:
+            raise ValueError(f"recording t must be a non-empty 1-D array, got shape {t.shape}")
+        object.__setattr__(self, "t", t)
+        for name in ("q", "dq", "tau", "tau_cmd"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            array = np.asarray(value, dtype=float)
+            if array.ndim != 2 or len(array) != len(t):
+                raise ValueError(f"recording {name} must have shape (T={len(t)}, n), got {array.shape}")
+            object.__setattr__(self, name, array)
+        if self.q.shape != self.dq.shape or self.q.shape != self.tau.shape:
+            raise ValueError(
+                f"recording q, dq, tau shapes differ: {self.q.shape}, {self.dq.shape}, {self.tau.shape}"
+            )
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+@dataclass(frozen=True)
+class OfflineResult:
+    """A detector's outputs over a whole recording: ``signal`` (T x channels), ``level`` (T,), ``alarm``
+    (T,), ``fault`` (T,) with the reason or ""."""
+
+    signal: np.ndarray
+    threshold: np.ndarray
+    level: np.ndarray
+    alarm: np.ndarray
+    fault: np.ndarray = field(repr=False)
+
+    @property
+    def first_alarm(self) -> int | None:
+        hits = np.flatnonzero(self.alarm)
+        return int(hits[0]) if len(hits) else None
+
+
+def validate(robot_dof: int, t: Any, t_prev: float | None, **channels: Any) -> str | None:
+    """The reason a sample cannot be trusted, or None."""
+    if not isinstance(t, (int, float, np.floating, np.integer)) or not math.isfinite(float(t)):
+        return f"time stamp t is not a finite number ({t!r})"
+    if t_prev is not None and float(t) <= t_prev:
+        return f"time stamp t = {float(t)!r} does not increase (previous {t_prev!r})"
+    for name, value in channels.items():
+        if value is None:
+            continue
+        try:
+            array = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            return f"{name} is not numeric"
+        if array.shape != (robot_dof,):
+            return f"{name} has shape {array.shape}, expected ({robot_dof},)"
+        bad = np.flatnonzero(~np.isfinite(array))
+        if len(bad):
+            return f"{name}[{bad[0]}] is not finite ({array[bad[0]]})"
+        big = np.flatnonzero(np.abs(array) > PLAUSIBLE[name])
+        if len(big):
+            return f"{name}[{big[0]}] = {array[big[0]]:.3g} is implausible (> {PLAUSIBLE[name]:g})"
+    return None
+
+
+class Detector(ABC):
+    """Base of all detectors. Subclasses set ``name``, ``Params`` and implement the estimator.
+
+    Args:
+        robot: the arm (its nominal model is built from the catalogue MJCF).
+        params: a ``Params`` instance (or None for the defaults).
+        stop: the stop rule (thresholds, debounce, contact level).
+        nominal: a shared `NominalModel` (built if None).
+    """
+
+    name: ClassVar[str]
+    Params: ClassVar[type]
+    units: ClassVar[str] = "N m"
+    needs_terms: ClassVar[bool] = True
+
+    def __init__(
+        self,
+        robot: Robot,
+        params: Any = None,
+        *,
+        stop: StopRule | None = None,
+        nominal: NominalModel | None = None,
+    ) -> None:
+        if not isinstance(robot, Robot):
+            raise ValueError(f"robot must be a Robot, got {type(robot).__name__}")
+        params = self.Params() if params is None else params
+        if not isinstance(params, self.Params):
+            raise ValueError(f"params must be a {self.Params.__name__}, got {type(params).__name__}")
+        self.robot, self.params = robot, params
+        self.nominal = nominal if nominal is not None else NominalModel(robot)
+        if self.nominal.robot.joint_names != robot.joint_names:
+            raise ValueError("nominal model belongs to another robot")
+        self.stop = stop if stop is not None else StopRule()
+        self.stop.check(self.channels)
+        self._t_prev: float | None = None
+        self._above = 0
+        self._live = False
+        self._setup()
+
+    # -- to implement -------------------------------------------------------------------------------
+    def _setup(self) -> None:  # noqa: B027 - optional hook
+        """Validate parameters against the robot and build filter designs (called once)."""
+
+    @property
+    def channels(self) -> int:
+        """Number of signal channels (joints, or 1 for a scalar observer)."""
+        return self.robot.dof
+
+    @abstractmethod
+    def _init(self, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, terms: NominalTerms) -> None:
+        """Initialise the estimator's state at a first (or first valid) sample."""
+
+    @abstractmethod
+    def _step(
+        self,
+        t: float,
+        dt: float,
+        q: np.ndarray,
+        dq: np.ndarray,
+        tau: np.ndarray,
+        tau_cmd: np.ndarray | None,
+        terms: NominalTerms,
+    ) -> np.ndarray:
+        """Advance the estimator by one sample; return the signal."""
+
+    @abstractmethod
+    def _run(self, rec: Recording, terms: TermsBatch, start: int, stop: int) -> np.ndarray:
+        """Signal over the valid, uniformly sampled segment [start, stop) of ``rec`` (first row: init)."""
+
+    # -- online ---------------------------------------------------------------------------------------
+    @property
+    def thresholds(self) -> np.ndarray:
+        th = self.stop.thresholds
+        return np.full(self.channels, np.inf) if th is None else np.broadcast_to(th, (self.channels,)).copy()
+
+    def reset(self, t: float, q, dq, tau, *, terms: NominalTerms | None = None) -> DetectorOutput:
+        """Start with the first sample (its signal is zero)."""
+        self._t_prev = None
+        self._above = 0
+        self._live = False
+        return self.update(t, q, dq, tau, None, terms=terms)
+
+    def update(
+        self, t: float, q, dq, tau, tau_cmd=None, *, terms: NominalTerms | None = None
+    ) -> DetectorOutput:
+        """One control step. Never raises on bad input: a fault raises the stop signal instead."""
+        try:
+            fault = validate(self.robot.dof, t, self._t_prev, q=q, dq=dq, tau=tau, tau_cmd=tau_cmd)
+            if fault is None:
+                t = float(t)
+                q, dq, tau = (np.asarray(v, dtype=float) for v in (q, dq, tau))
+                tau_cmd = None if tau_cmd is None else np.asarray(tau_cmd, dtype=float)
+                if terms is None and self.needs_terms:
+                    terms = self.nominal.terms(q, dq)
+                if not getattr(self, "_live", False):
+                    self._init(t, q, dq, tau, terms)
+                    self._live = True
+                    signal = np.zeros(self.channels)
+                else:
+                    signal = self._step(t, t - self._t_prev, q, dq, tau, tau_cmd, terms)
+                if not np.all(np.isfinite(signal)):
+                    fault = "estimate is not finite (inputs out of the model's range)"
+                else:
+                    self._t_prev = t
+                    return self._decide(signal)
+        except Exception as exc:  # fail safe: nothing escapes update
+            fault = f"{type(exc).__name__}: {exc}"
+        self._live = False
+        self._above = 0
+        return DetectorOutput(
+            signal=np.full(self.channels, np.nan), threshold=self.thresholds, alarm=True, level=2, fault=fault
+        )
+
+    def _decide(self, signal: np.ndarray) -> DetectorOutput:
+        rule = self.stop
+        magnitude = np.abs(signal)
+        level = 0
+        if rule.contact_thresholds is not None and np.any(magnitude > rule.contact_thresholds):
+            level = 1
+        if rule.thresholds is not None and np.any(magnitude > rule.thresholds):
+            self._above += 1
+        else:
+            self._above = 0
+        if self._above >= rule.debounce:
+            level = 2
+        return DetectorOutput(signal=signal, threshold=self.thresholds, alarm=level == 2, level=level)
+
+    # -- offline --------------------------------------------------------------------------------------
+    def evaluate(self, rec: Recording, terms: TermsBatch | None = None) -> OfflineResult:
+        """Outputs over a whole recording, vectorised; equal to `reset` + `update` on every row."""
+        if rec.q.shape[1] != self.robot.dof:
+            raise ValueError(f"recording has {rec.q.shape[1]} joints, the robot {self.robot.dof}")
+        T = len(rec)
+        if terms is None and self.needs_terms:
+            terms = self.nominal.terms_batch(rec.q, rec.dq)
+        signal = np.full((T, self.channels), np.nan)
+        fault = np.full(T, "", dtype=object)
+        valid = self._valid_rows(rec, fault)
+        level = np.full(T, 2, dtype=np.int8)
+        for start, stop in _segments(valid):
+            if stop - start == 1:
+                signal[start] = 0.0
+            elif _uniform(rec.t[start:stop]):
+                signal[start:stop] = self._run(rec, terms, start, stop)
+            else:  # the time step changes: replay this segment online, sample by sample
+                self._replay(rec, terms, start, stop, signal)
+            # Debounce restarts after a fault, as online.
+            level[start:stop] = self.stop.levels(signal[start:stop])
+        broken = valid & ~np.all(np.isfinite(signal), axis=1)
+        fault[broken] = "estimate is not finite (inputs out of the model's range)"
+        level[broken] = 2
+        return OfflineResult(
+            signal=signal, threshold=self.thresholds, level=level, alarm=level == 2, fault=fault
+        )
+
+    def _valid_rows(self, rec: Recording, fault: np.ndarray) -> np.ndarray:
+        valid = np.ones(len(rec), dtype=bool)
+        t_prev = None
+        for k in range(len(rec)):
+            reason = validate(
+                self.robot.dof,
+                rec.t[k],
+                t_prev,
+                q=rec.q[k],
+                dq=rec.dq[k],
+                tau=rec.tau[k],
+                tau_cmd=None if rec.tau_cmd is None else rec.tau_cmd[k],
+            )
+            if reason is None:
+                t_prev = float(rec.t[k])
+            else:
+                valid[k], fault[k] = False, reason
+        return valid
+
+    def _replay(
+        self, rec: Recording, terms: TermsBatch | None, start: int, stop: int, signal: np.ndarray
+    ) -> None:
+        self._t_prev, self._above, self._live = None, 0, False
+        for k in range(start, stop):
+            out = self.update(
+                rec.t[k],
+                rec.q[k],
+                rec.dq[k],
+                rec.tau[k],
+                None if rec.tau_cmd is None else rec.tau_cmd[k],
+                terms=None if terms is None else terms.at(k, rec.q[k], rec.dq[k]),
+            )
+            signal[k] = out.signal
+
+
+def _segments(valid: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) runs of True in ``valid``."""
+    edges = np.diff(np.concatenate([[0], valid.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
+
+
+def _uniform(t: np.ndarray, rtol: float = 1e-9) -> bool:
+    """Whether the time step is constant over ``t`` (within ``rtol``)."""
+    dt = np.diff(t)
+    return bool(np.all(np.abs(dt - dt[0]) <= rtol * dt[0]))

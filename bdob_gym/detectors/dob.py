@@ -1,0 +1,84 @@
+"""DOB: Ohnishi's per-joint disturbance observer with a constant nominal inertia (Ohnishi, Shibata &
+Murakami, IEEE/ASME T-Mech 1996; Jung et al. 2014, eqs. 1-4), in this project's sign convention:
+
+    d_i = K_D / (s + K_D) ( M_i s q'_i - tau_i )
+        = K_D / (s + K_D) ( tau_ext,i - (C q')_i - G_i - coupling_i - tau_f,i )
+
+M_i is the diagonal of the nominal M(q_home), constant. There is no gravity, Coriolis or coupling
+compensation (as in the paper), so these terms appear in the signal: it is the model-free reference.
+Pseudo-differentiation without differentiating: d = K_D (M_i q' - int (tau + d) dt), discretised like
+ROB (`bdob_gym.detectors.residual`, `bdob_gym.detectors.filters.LowPass1`).
+
+Default K_D = 50 1/s, the same bandwidth as ROB so that the two differ only by the model they use.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bdob_gym.detectors.base import Detector, Recording
+from bdob_gym.detectors.filters import LowPass1, _positive, check_lowpass
+from bdob_gym.detectors.residual import Increment
+from bdob_gym.nominal import TermsBatch
+
+
+@dataclass(frozen=True)
+class DobParams:
+    """``gain``: K_D, 1/s. ``inertia``: M_i per joint, kg m^2 (None: diag M_nom(q_home)).
+    ``dt_max``: the largest control step, s; ``discretisation``: ``"exact"`` (default) or ``"euler"``
+    (K_D dt < 1)."""
+
+    gain: float | tuple[float, ...] = 50.0
+    inertia: tuple[float, ...] | None = None
+    dt_max: float = 1e-3
+    discretisation: str = "exact"
+
+    def __post_init__(self) -> None:
+        if self.inertia is not None:
+            _positive("inertia", self.inertia)
+        check_lowpass("gain", self.gain, self.discretisation, self.dt_max)
+
+
+def diagonal_inertia(detector: Detector, inertia) -> np.ndarray:
+    """M_i: the given values, or the diagonal of the nominal M(q_home)."""
+    n = detector.robot.dof
+    if inertia is None:
+        return np.diag(detector.nominal.mass_matrix(detector.robot.home)).copy()
+    value = np.asarray(inertia, dtype=float)
+    if value.shape != (n,):
+        raise ValueError(f"inertia has shape {value.shape}, expected ({n},)")
+    return value
+
+
+class DOB(Detector):
+    """Per-joint disturbance observer, model-free."""
+
+    name = "dob"
+    Params = DobParams
+    needs_terms = False
+
+    def _setup(self) -> None:
+        n = self.robot.dof
+        self.filter = LowPass1(
+            np.broadcast_to(np.asarray(self.params.gain, dtype=float), (n,)).copy(),
+            self.params.discretisation,
+        )
+        self.increment = Increment("dob", diagonal_inertia(self, self.params.inertia))
+        self.d = np.zeros(n)
+
+    def _init(self, t, q, dq, tau, terms) -> None:
+        self.increment.init(dq, None)
+        self.d = np.zeros(self.robot.dof)
+
+    def _step(self, t, dt, q, dq, tau, tau_cmd, terms) -> np.ndarray:
+        self.d = self.filter.step(self.d, self.increment.step(dt, dq, tau, None) / dt, dt)
+        return self.d
+
+    def _run(self, rec: Recording, terms: TermsBatch | None, start: int, stop: int) -> np.ndarray:
+        dt = float(rec.t[start + 1] - rec.t[start])
+        u = self.increment.run(rec.dq[start:stop], rec.tau[start:stop], None, dt)
+        out = np.zeros((stop - start, self.robot.dof))
+        out[1:] = self.filter.run(u / dt, dt, np.zeros(self.robot.dof))
+        return out

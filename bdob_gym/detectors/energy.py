@@ -1,0 +1,80 @@
+"""Energy observer (Haddadin, De Luca & Albu-Schaeffer, "Robot Collisions: A Survey on Detection,
+Isolation, and Identification", IEEE T-RO 2017, section IV-B), scalar:
+
+    E = 1/2 q'^T M(q) q' + U_g(q),      E' = q'^T (tau + tau_ext - tau_f)    (M' - 2C skew-symmetric)
+    r_E = K_E ( E(t) - E(0) - int_0^t ( q'^T (tau - tau_f) + r_E ) ds )
+    =>  r_E = K_E / (s + K_E) q'^T tau_ext
+
+The signal is a power (W), one channel; it is blind at rest (q' = 0) and to forces orthogonal to the
+motion: the cheapest detector, the weakest. With the torque held over a control interval the work term is
+exact, int q'^T tau dt = tau_k^T (q_k - q_{k-1}); friction uses the same quadrature as ROB.
+
+Default K_E = 50 1/s (as ROB).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bdob_gym.detectors.base import Detector, Recording
+from bdob_gym.detectors.filters import LowPass1, check_lowpass
+from bdob_gym.detectors.residual import quadrature_run, quadrature_step
+from bdob_gym.nominal import NominalTerms, TermsBatch
+
+
+@dataclass(frozen=True)
+class EnergyParams:
+    """``gain``: K_E, 1/s; ``dt_max``: largest control step, s; ``discretisation``: ``"exact"`` or
+    ``"euler"`` (K_E dt < 1)."""
+
+    gain: float = 50.0
+    dt_max: float = 1e-3
+    discretisation: str = "exact"
+
+    def __post_init__(self) -> None:
+        check_lowpass("gain", self.gain, self.discretisation, self.dt_max)
+
+
+class EnergyObserver(Detector):
+    """Scalar energy observer; its signal is the estimated external power q'^T tau_ext, W."""
+
+    name = "energy"
+    Params = EnergyParams
+    units = "W"
+
+    @property
+    def channels(self) -> int:
+        return 1
+
+    def _setup(self) -> None:
+        self.filter = LowPass1(np.array([float(self.params.gain)]), self.params.discretisation)
+        self.r = np.zeros(1)
+
+    def _init(self, t, q, dq, tau, terms: NominalTerms) -> None:
+        self.E, self.q = 0.5 * float(terms.p @ dq) + terms.potential, q
+        self.g, self.dt_prev = [float(dq @ terms.friction)], None
+        self.r = np.zeros(1)
+
+    def _step(self, t, dt, q, dq, tau, tau_cmd, terms: NominalTerms) -> np.ndarray:
+        E = 0.5 * float(terms.p @ dq) + terms.potential
+        g = float(dq @ terms.friction)
+        friction_work = float(quadrature_step(np.array(g), [np.array(x) for x in self.g], dt, self.dt_prev))
+        work = float(tau @ (q - self.q)) - friction_work
+        u = E - self.E - work
+        self.E, self.q, self.dt_prev, self.g = E, q, dt, [self.g[-1], g]
+        self.r = self.filter.step(self.r, np.array([u / dt]), dt)
+        return self.r
+
+    def _run(self, rec: Recording, terms: TermsBatch, start: int, stop: int) -> np.ndarray:
+        dt = float(rec.t[start + 1] - rec.t[start])
+        q, dq, tau = rec.q[start:stop], rec.dq[start:stop], rec.tau[start:stop]
+        p, potential = terms.p[start:stop], terms.potential[start:stop]
+        E = 0.5 * np.einsum("ti,ti->t", p, dq) + potential
+        g = np.einsum("ti,ti->t", dq, terms.friction[start:stop])
+        work = np.einsum("ti,ti->t", tau[1:], np.diff(q, axis=0)) - quadrature_run(g, dt)
+        u = np.diff(E) - work
+        out = np.zeros((stop - start, 1))
+        out[1:] = self.filter.run((u / dt)[:, None], dt, np.zeros(1))
+        return out

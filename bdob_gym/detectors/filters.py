@@ -1,0 +1,130 @@
+"""Discrete filters of the detectors, each with an online step and an offline (whole-array) form that
+give the same numbers.
+
+As in ``scipy.signal``, a filter's design is data (a frozen dataclass) and its state is separate (arrays the
+detector owns). All filters act per joint on vectors; offline forms take arrays of shape (T, n).
+
+- `LowPass1`: y' = K (x - y) with x held over each step, ``y_k = a y_{k-1} + (1 - a) x_k`` with
+  ``a = exp(-K dt)`` (``"exact"``: the zero-order-hold equivalent, a step input gives exactly
+  1 - exp(-K t) at the samples, stable for any K dt) or ``a = 1 - K dt`` (``"euler"``: forward Euler, De
+  Luca & Mattone's discrete residual, stable for K dt < 1).
+- `Butterworth2`: second-order Butterworth low-pass K^2 / (s^2 + sqrt(2) K s + K^2), bilinear transform
+  with the corner pre-warped, direct form II transposed.
+- `HighPass1`: s / (s + w_c) with a corner that may change every sample, Tustin:
+  ``a = w_c,k dt / 2;  y_k = ((x_k - x_{k-1}) + (1 - a) y_{k-1}) / (1 + a)`` (SPEC section 2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import lfilter
+
+
+def _positive(name: str, value) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(array)) or np.any(array <= 0):
+        raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    return array
+
+
+DISCRETISATIONS = ("exact", "euler")
+
+
+@dataclass(frozen=True)
+class LowPass1:
+    """First-order low-pass K / (s + K). ``gain`` K in rad/s (per channel); ``method`` ``"exact"``
+    (zero-order-hold equivalent) or ``"euler"`` (forward Euler)."""
+
+    gain: np.ndarray
+    method: str = "exact"
+
+    def pole(self, dt: float) -> np.ndarray:
+        return np.exp(-self.gain * dt) if self.method == "exact" else 1.0 - self.gain * dt
+
+    def step(self, y: np.ndarray, x: np.ndarray, dt: float) -> np.ndarray:
+        a = self.pole(dt)
+        return a * y + (1.0 - a) * x
+
+    def run(self, x: np.ndarray, dt: float, y0: np.ndarray) -> np.ndarray:
+        """y_1..y_T from x_1..x_T (rows) and y_0, for a constant step ``dt``."""
+        a = np.broadcast_to(self.pole(dt), x.shape[1:])
+        b = 1.0 - a
+        out = np.empty_like(x)
+        for j in range(x.shape[1]):  # lfilter needs scalar coefficients per column
+            out[:, j] = lfilter([b[j]], [1.0, -a[j]], x[:, j], zi=[a[j] * y0[j]])[0]
+        return out
+
+
+@dataclass(frozen=True)
+class Butterworth2:
+    """Second-order Butterworth low-pass at ``corner`` rad/s (scalar), bilinear with pre-warping."""
+
+    corner: float
+
+    def coefficients(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Digital (b, a) for step ``dt``; requires corner dt < pi (below Nyquist)."""
+        c = 2.0 / dt
+        w = c * math.tan(self.corner * dt / 2.0)  # pre-warped analog corner
+        k0 = c * c + math.sqrt(2.0) * w * c + w * w
+        b = np.array([w * w, 2 * w * w, w * w]) / k0
+        a = np.array([1.0, (2 * w * w - 2 * c * c) / k0, (c * c - math.sqrt(2.0) * w * c + w * w) / k0])
+        return b, a
+
+    def step(self, state: np.ndarray, x: np.ndarray, dt: float) -> np.ndarray:
+        """Advance ``state`` (2 x n, direct form II transposed) in place by input ``x``; return y."""
+        b, a = self.coefficients(dt)
+        y = b[0] * x + state[0]
+        state[0] = b[1] * x - a[1] * y + state[1]
+        state[1] = b[2] * x - a[2] * y
+        return y
+
+    def run(self, x: np.ndarray, dt: float, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Filter rows of ``x`` from ``state`` (2 x n); return outputs and the final state."""
+        b, a = self.coefficients(dt)
+        y, zf = lfilter(b, a, x, axis=0, zi=state)
+        return y, zf
+
+
+@dataclass(frozen=True)
+class HighPass1:
+    """First-order high-pass s / (s + w_c), Tustin, with a per-sample corner w_c (rad/s)."""
+
+    def step(self, y: np.ndarray, x: np.ndarray, x_prev: np.ndarray, corner: float, dt: float) -> np.ndarray:
+        a = corner * dt / 2.0
+        return ((x - x_prev) + (1.0 - a) * y) / (1.0 + a)
+
+    def run(self, x: np.ndarray, x0: np.ndarray, y0: np.ndarray, corner: np.ndarray, dt: float) -> np.ndarray:
+        """Outputs y_1..y_T for inputs x_1..x_T (rows), corners w_c,1..T, from x_0 and y_0."""
+        a = np.asarray(corner, dtype=float) * dt / 2.0
+        dx = np.diff(np.vstack([x0, x]), axis=0)
+        if np.ndim(a) == 0 or np.all(a == a[0]):
+            a0 = float(np.ravel(a)[0])
+            g, p = 1.0 / (1.0 + a0), (1.0 - a0) / (1.0 + a0)
+            return lfilter([g], [1.0, -p], dx, axis=0, zi=(p * y0)[None, :])[0]
+        gain, pole = 1.0 / (1.0 + a), (1.0 - a) / (1.0 + a)
+        out = np.empty_like(x)
+        y = y0.copy()
+        for k in range(len(x)):  # time-varying coefficients: a plain recursion
+            y = gain[k] * dx[k] + pole[k] * y
+            out[k] = y
+        return out
+
+
+def check_lowpass(name: str, gain, method: str, dt: float) -> None:
+    """Validate a first-order low-pass: positive gain, a known method, and gain * dt < 1 for Euler."""
+    _positive(name, gain)
+    _positive("dt_max", dt)
+    if method not in DISCRETISATIONS:
+        raise ValueError(f"discretisation must be one of {DISCRETISATIONS}, got {method!r}")
+    gain = np.asarray(gain, dtype=float)
+    if method == "euler" and np.any(gain * dt >= 1.0):
+        raise ValueError(
+            f"{name} * dt must be below 1 for the explicit (forward Euler) integrator, got "
+            f"{name} = {np.max(gain)} 1/s at dt = {dt} s"
+        )
+
+
+__all__ = ["DISCRETISATIONS", "Butterworth2", "HighPass1", "LowPass1", "_positive", "check_lowpass"]

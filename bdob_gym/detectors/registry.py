@@ -1,0 +1,79 @@
+"""Finding detectors by name: the built-ins, ``module:Class`` paths, and the entry-point group
+``bdob_gym.detectors`` through which other packages register theirs."""
+
+from __future__ import annotations
+
+import importlib
+from importlib.metadata import entry_points
+from typing import Any
+
+from bdob_gym.detectors.base import Detector, StopRule
+from bdob_gym.nominal import NominalModel
+from bdob_gym.robots import catalogue
+from bdob_gym.robots.robot import Robot
+
+BUILTIN = {
+    "rob": "bdob_gym.detectors.rob:ROB",
+    "dob": "bdob_gym.detectors.dob:DOB",
+    "fixed_band_dob": "bdob_gym.detectors.fixed_band:FixedBandDOB",
+    "bdob": "bdob_gym.detectors.bdob:BdDOB",
+    "energy": "bdob_gym.detectors.energy:EnergyObserver",
+    "torque_threshold": "bdob_gym.detectors.torque_threshold:TorqueThreshold",
+}
+ENTRY_POINT_GROUP = "bdob_gym.detectors"
+
+
+def _plugins() -> dict[str, Any]:
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def names() -> list[str]:
+    """Built-in and entry-point detector names."""
+    return list(BUILTIN) + sorted(set(_plugins()) - set(BUILTIN))
+
+
+def _load(path: str) -> type[Detector]:
+    module, _, attr = path.partition(":")
+    try:
+        cls = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"detector {path!r} cannot be imported: {exc}") from exc
+    if not (isinstance(cls, type) and issubclass(cls, Detector)):
+        raise ValueError(f"detector {path!r} is not a bdob_gym.detectors.Detector subclass")
+    return cls
+
+
+def detector_class(name: str) -> type[Detector]:
+    """The class behind a detector name or a ``module:Class`` path."""
+    if name in BUILTIN:
+        return _load(BUILTIN[name])
+    plugins = _plugins()
+    if name in plugins:
+        cls = plugins[name].load()
+        if not (isinstance(cls, type) and issubclass(cls, Detector)):
+            raise ValueError(f"entry point {name!r} is not a Detector subclass")
+        return cls
+    if ":" in name:
+        return _load(name)
+    raise ValueError(f"unknown detector name {name!r}; known detectors: {', '.join(names())}")
+
+
+def make(
+    name: str,
+    robot: Robot | str,
+    *,
+    stop: StopRule | None = None,
+    nominal: NominalModel | None = None,
+    **params: Any,
+) -> Detector:
+    """Build detector ``name`` for ``robot`` with parameters ``params`` (fields of its ``Params``)."""
+    cls = detector_class(name)
+    robot = catalogue.make(robot) if isinstance(robot, str) else robot
+    fields = getattr(cls.Params, "__dataclass_fields__", {})
+    unknown = set(params) - set(fields)
+    if unknown:
+        raise ValueError(
+            f"unknown parameter(s) {', '.join(sorted(unknown))} for detector {name!r}; "
+            f"its parameters: {', '.join(fields)}"
+        )
+    return cls(robot, cls.Params(**params), stop=stop, nominal=nominal)

@@ -1,0 +1,90 @@
+"""The two base estimates the torque detectors filter: the model-compensated momentum increment and the
+model-free (DOB) increment, online and offline.
+
+Over one control interval (t_{k-1}, t_k], with the joint torque tau_k held (zero-order hold):
+
+    momentum (De Luca & Mattone 2005):  u_k = p_k - p_{k-1} - dt tau_k - int (C^T q' - G - tau_f) dt
+    model-free (Ohnishi's DOB):         u_k = M_d (q'_k - q'_{k-1}) - dt tau_k,   M_d = diag M_nom(q_home)
+
+With an exact model, u_k / dt is the mean of tau_ext over the interval (momentum base; from
+p' = tau + tau_ext + C^T q' - G - tau_f); the DOB base also holds -(C q' + G + coupling), which it does
+not compensate. The integral of the state-dependent term uses the third-order Adams-Moulton rule
+dt (5 h_k + 8 h_{k-1} - h_{k-2}) / 12 when the two last steps are equal, else the trapezoid: with the
+exact model the residual then stays below 1e-6 N m on the paper's cycle (forward Euler: ~4e-3 N m).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from bdob_gym.nominal import NominalTerms, TermsBatch
+
+Base = Literal["momentum", "dob"]
+BASES = ("momentum", "dob")
+
+
+def _h(terms: NominalTerms | TermsBatch) -> np.ndarray:
+    return terms.CTdq - terms.G - terms.friction
+
+
+def quadrature_step(h: np.ndarray, hist: list[np.ndarray], dt: float, dt_prev: float | None) -> np.ndarray:
+    """Integral of a sampled signal over the last interval: Adams-Moulton 3 if the last two steps are
+    equal and two past samples exist (``hist`` = [h_{k-2}, h_{k-1}] or [h_{k-1}]), else the trapezoid."""
+    if len(hist) >= 2 and dt_prev is not None and abs(dt - dt_prev) <= 1e-9 * dt:
+        return dt * (5.0 * h + 8.0 * hist[-1] - hist[-2]) / 12.0
+    return 0.5 * dt * (h + hist[-1])
+
+
+def quadrature_run(h: np.ndarray, dt: float) -> np.ndarray:
+    """`quadrature_step` over rows 1..T-1 of a uniformly sampled ``h`` (row 0 starts the history)."""
+    quad = 0.5 * dt * (h[1:] + h[:-1])
+    if len(h) > 2:
+        quad[1:] = dt * (5.0 * h[2:] + 8.0 * h[1:-1] - h[:-2]) / 12.0
+    return quad
+
+
+class Increment:
+    """Online and offline base increments u_k (N m s) for ``base`` ``"momentum"`` or ``"dob"``."""
+
+    def __init__(self, base: Base, inertia: np.ndarray) -> None:
+        if base not in BASES:
+            raise ValueError(f"base must be one of {BASES}, got {base!r}")
+        self.base, self.inertia = base, inertia
+        self._p = np.zeros_like(inertia)
+        self._h: list[np.ndarray] = []
+        self._dt: float | None = None
+
+    def init(self, dq: np.ndarray, terms: NominalTerms | None) -> None:
+        if self.base == "momentum":
+            self._p, self._h = terms.p, [_h(terms)]
+        else:
+            self._p = self.inertia * dq
+        self._dt = None
+
+    def step(self, dt: float, dq: np.ndarray, tau: np.ndarray, terms: NominalTerms | None) -> np.ndarray:
+        if self.base == "dob":
+            p = self.inertia * dq
+            u = p - self._p - dt * tau
+            self._p = p
+            return u
+        h = _h(terms)
+        u = terms.p - self._p - dt * tau - quadrature_step(h, self._h, dt, self._dt)
+        self._p, self._dt = terms.p, dt
+        self._h = [self._h[-1], h]
+        return u
+
+    def run(self, dq: np.ndarray, tau: np.ndarray, terms: TermsBatch | None, dt: float) -> np.ndarray:
+        """u_1..u_{T-1} of a uniformly sampled segment (rows 0..T-1, row 0 initialises)."""
+        if self.base == "dob":
+            p = self.inertia * dq
+            return np.diff(p, axis=0) - dt * tau[1:]
+        return np.diff(terms.p, axis=0) - dt * tau[1:] - quadrature_run(_h(terms), dt)
+
+
+def slice_terms(terms: TermsBatch | None, start: int, stop: int) -> TermsBatch | None:
+    """Rows [start, stop) of a `TermsBatch`."""
+    if terms is None:
+        return None
+    return TermsBatch(**{name: getattr(terms, name)[start:stop] for name in terms.__dataclass_fields__})

@@ -1,0 +1,69 @@
+"""ROB: the generalized-momentum residual observer (De Luca & Mattone, ICRA 2005; Haddadin et al.,
+T-RO 2017, eq. 19; Jung et al. 2014, eqs. 5-7).
+
+    r(t) = K_R ( p(t) - p(0) - int_0^t ( tau + C(q, q')^T q' - G(q) - tau_f(q') + r ) ds ),   p = M(q) q'
+    =>  r = K_R / (s + K_R) (tau_ext + tau_err)          per joint, K_R diagonal
+
+No joint acceleration is needed; C is Pinocchio's Coriolis matrix (``computeCoriolisMatrix``). Discrete
+form (forward Euler on r, exact zero-order hold on tau, Adams-Moulton on the state terms; see
+`bdob_gym.detectors.residual`): r_k = a r_{k-1} + (1 - a) u_k / dt with a = exp(-K_R dt) (default, the
+zero-order-hold equivalent: a constant tau_ext gives exactly 1 - exp(-K_R t) at the samples) or
+a = 1 - K_R dt (forward Euler, the classic form, stable for K_R dt < 1).
+
+Default K_R = 50 1/s: a 20 ms time constant (63 % of a step in 20 ms, 95 % in 60 ms), with sensor noise
+above 8 Hz attenuated; K_R dt = 0.05 at 1 kHz, far from the explicit limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bdob_gym.detectors.base import Detector, Recording
+from bdob_gym.detectors.filters import LowPass1, check_lowpass
+from bdob_gym.detectors.residual import Increment, slice_terms
+from bdob_gym.nominal import NominalTerms, TermsBatch
+
+
+@dataclass(frozen=True)
+class RobParams:
+    """``gain``: K_R, 1/s (scalar or one per joint). ``dt_max``: the largest control step it must
+    support, s; ``discretisation``: ``"exact"`` (zero-order-hold equivalent, any K_R dt) or ``"euler"``
+    (forward Euler, De Luca's form, K_R dt < 1 checked at construction)."""
+
+    gain: float | tuple[float, ...] = 50.0
+    dt_max: float = 1e-3
+    discretisation: str = "exact"
+
+    def __post_init__(self) -> None:
+        check_lowpass("gain", self.gain, self.discretisation, self.dt_max)
+
+
+class ROB(Detector):
+    """Generalized-momentum residual observer with the nominal M, C, G and friction."""
+
+    name = "rob"
+    Params = RobParams
+
+    def _setup(self) -> None:
+        gain = np.broadcast_to(np.asarray(self.params.gain, dtype=float), (self.robot.dof,)).copy()
+        self.filter = LowPass1(gain, self.params.discretisation)
+        self.increment = Increment("momentum", np.zeros(self.robot.dof))
+        self.r = np.zeros(self.robot.dof)
+
+    def _init(self, t, q, dq, tau, terms: NominalTerms) -> None:
+        self.increment.init(dq, terms)
+        self.r = np.zeros(self.robot.dof)
+
+    def _step(self, t, dt, q, dq, tau, tau_cmd, terms: NominalTerms) -> np.ndarray:
+        u = self.increment.step(dt, dq, tau, terms)
+        self.r = self.filter.step(self.r, u / dt, dt)
+        return self.r
+
+    def _run(self, rec: Recording, terms: TermsBatch, start: int, stop: int) -> np.ndarray:
+        dt = float(rec.t[start + 1] - rec.t[start])
+        u = self.increment.run(rec.dq[start:stop], rec.tau[start:stop], slice_terms(terms, start, stop), dt)
+        out = np.zeros((stop - start, self.robot.dof))
+        out[1:] = self.filter.run(u / dt, dt, np.zeros(self.robot.dof))
+        return out

@@ -1,0 +1,61 @@
+"""The naive baseline: measured joint torque against the nominal inverse dynamics,
+
+    y = LPF_K ( M(q) q''_est + C(q, q') q' + G(q) + tau_f(q') - tau ),   q''_est = (q'_k - q'_{k-1}) / dt
+
+(Haddadin et al., T-RO 2017, section IV-A, "direct estimation"). It needs the joint acceleration, which
+it gets by differencing the velocity, so it is noisy, and it reads every model error as a collision.
+
+Default: first-order low-pass K = 50 1/s (forward Euler, as ROB) against the differencing noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bdob_gym.detectors.base import Detector, Recording
+from bdob_gym.detectors.filters import LowPass1, check_lowpass
+from bdob_gym.nominal import NominalTerms, TermsBatch
+
+
+@dataclass(frozen=True)
+class TorqueThresholdParams:
+    """``gain``: low-pass K, 1/s; ``dt_max``: largest control step, s; ``discretisation``: ``"exact"``
+    or ``"euler"`` (K dt < 1)."""
+
+    gain: float = 50.0
+    dt_max: float = 1e-3
+    discretisation: str = "exact"
+
+    def __post_init__(self) -> None:
+        check_lowpass("gain", self.gain, self.discretisation, self.dt_max)
+
+
+class TorqueThreshold(Detector):
+    """Measured torque minus nominal inverse dynamics, low-pass filtered."""
+
+    name = "torque_threshold"
+    Params = TorqueThresholdParams
+
+    def _setup(self) -> None:
+        self.filter = LowPass1(np.full(self.robot.dof, float(self.params.gain)), self.params.discretisation)
+        self.y = np.zeros(self.robot.dof)
+
+    def _init(self, t, q, dq, tau, terms: NominalTerms) -> None:
+        self.dq, self.y = dq, np.zeros(self.robot.dof)
+
+    def _step(self, t, dt, q, dq, tau, tau_cmd, terms: NominalTerms) -> np.ndarray:
+        x = terms.M @ ((dq - self.dq) / dt) + terms.Cdq + terms.G + terms.friction - tau
+        self.dq = dq
+        self.y = self.filter.step(self.y, x, dt)
+        return self.y
+
+    def _run(self, rec: Recording, terms: TermsBatch, start: int, stop: int) -> np.ndarray:
+        dt = float(rec.t[start + 1] - rec.t[start])
+        sl = slice(start + 1, stop)
+        ddq = np.diff(rec.dq[start:stop], axis=0) / dt
+        x = np.einsum("tij,tj->ti", terms.M[sl], ddq) + terms.Cdq[sl] + terms.G[sl] + terms.friction[sl]
+        out = np.zeros((stop - start, self.robot.dof))
+        out[1:] = self.filter.run(x - rec.tau[sl], dt, np.zeros(self.robot.dof))
+        return out
