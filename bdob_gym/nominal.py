@@ -15,6 +15,7 @@ generalized momentum p = M q' and C^T q'), so that several detectors share one e
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,8 +34,7 @@ def coulomb_friction(coulomb: np.ndarray, dq: np.ndarray) -> np.ndarray:
     return coulomb * np.tanh(dq / COULOMB_VELOCITY)
 
 
-@dataclass(frozen=True)
-class NominalTerms:
+class NominalTerms(NamedTuple):
     """Nominal-model terms at one sample (q, q'), all in SI units (N m, kg m^2, N m s).
 
     Attributes:
@@ -118,6 +118,8 @@ class NominalModel:
         self.data = self.model.createData()
         self.damping = robot.damping.copy()
         self.coulomb = robot.frictionloss.copy()
+        self._frictionless = not (np.any(self.damping) or np.any(self.coulomb))
+        self._lower = np.tril_indices(robot.dof, -1)
 
     @property
     def dof(self) -> int:
@@ -125,17 +127,23 @@ class NominalModel:
 
     def friction(self, dq: np.ndarray) -> np.ndarray:
         """Nominal friction tau_f(q') = D q' + F_c tanh(q' / v_eps), N m."""
+        if self._frictionless:
+            return np.zeros_like(dq, dtype=float)
         return self.damping * dq + coulomb_friction(self.coulomb, dq)
+
+    def _symmetric(self, M: np.ndarray) -> np.ndarray:
+        M = np.array(M)
+        M[self._lower] = M.T[self._lower]  # CRBA fills the upper triangle only
+        return M
 
     def terms(self, q: np.ndarray, dq: np.ndarray) -> NominalTerms:
         """All nominal terms at (q, q'): CRBA for M, ``computeCoriolisMatrix`` for C, gravity for G."""
         pin, model, data = self._pin, self.model, self.data
         q = np.asarray(q, dtype=float)
         dq = np.asarray(dq, dtype=float)
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T  # CRBA fills the upper triangle only
-        C = pin.computeCoriolisMatrix(model, data, q, dq).copy()
-        G = pin.computeGeneralizedGravity(model, data, q).copy()
+        M = self._symmetric(pin.crba(model, data, q))
+        C = np.array(pin.computeCoriolisMatrix(model, data, q, dq))
+        G = np.array(pin.computeGeneralizedGravity(model, data, q))
         return NominalTerms(
             q=q,
             dq=dq,
@@ -144,7 +152,7 @@ class NominalModel:
             G=G,
             p=M @ dq,
             Cdq=C @ dq,
-            CTdq=C.T @ dq,
+            CTdq=dq @ C,
             friction=self.friction(dq),
             potential=float(pin.computePotentialEnergy(model, data, q)),
         )
@@ -184,5 +192,4 @@ class NominalModel:
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q), symmetric."""
-        M = self._pin.crba(self.model, self.data, np.asarray(q, float))
-        return np.triu(M) + np.triu(M, 1).T
+        return self._symmetric(self._pin.crba(self.model, self.data, np.asarray(q, float)))

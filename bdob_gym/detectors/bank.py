@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
 from bdob_gym.detectors.base import Detector, DetectorOutput, validate
 from bdob_gym.nominal import NominalModel
 
@@ -23,19 +25,24 @@ class DetectorBank:
         self._t_prev: float | None = None
 
     def reset(self, t, q, dq, tau) -> dict[str, DetectorOutput]:
+        """Start every detector with the first sample."""
         self._t_prev = None
-        terms = self._terms(t, q, dq, tau, None)
-        return {d.name: d.reset(t, q, dq, tau, terms=terms) for d in self.detectors}
+        for d in self.detectors:
+            d._t_prev, d._above, d._live = None, 0, False
+        return self.update(t, q, dq, tau)
 
     def update(self, t, q, dq, tau, tau_cmd=None) -> dict[str, DetectorOutput]:
-        """One control step of every detector; each still validates and fails safe on its own."""
-        terms = self._terms(t, q, dq, tau, tau_cmd)
-        return {d.name: d.update(t, q, dq, tau, tau_cmd, terms=terms) for d in self.detectors}
-
-    def _terms(self, t, q, dq, tau, tau_cmd):
-        if not self._needs_terms:
-            return None
-        if validate(self.detectors[0].robot.dof, t, self._t_prev, q=q, dq=dq, tau=tau, tau_cmd=tau_cmd):
-            return None  # each detector reports the fault itself
-        self._t_prev = float(t)
-        return self.nominal.terms(q, dq)
+        """One control step of every detector: the sample is validated once and M, C, G computed once."""
+        try:
+            fault = validate(
+                self.detectors[0].robot.dof, t, self._t_prev, q=q, dq=dq, tau=tau, tau_cmd=tau_cmd
+            )
+            if fault is None:
+                q, dq, tau = (np.asarray(v, dtype=float) for v in (q, dq, tau))
+                tau_cmd = None if tau_cmd is None else np.asarray(tau_cmd, dtype=float)
+                terms = self.nominal.terms(q, dq) if self._needs_terms else None
+                self._t_prev = float(t)
+                return {d.name: d.advance(float(t), q, dq, tau, tau_cmd, terms) for d in self.detectors}
+        except Exception as exc:  # fail safe, as Detector.update
+            fault = f"{type(exc).__name__}: {exc}"
+        return {d.name: d.fail(fault) for d in self.detectors}

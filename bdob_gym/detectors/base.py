@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -29,10 +29,10 @@ from bdob_gym.robots.robot import Robot
 
 # Magnitudes no sensor of an arm produces: beyond them an input is a fault, not a measurement.
 PLAUSIBLE = {"q": 1e3, "dq": 1e3, "tau": 1e5, "tau_cmd": 1e5}  # rad, rad/s, N m, N m
+_PLAUSIBLE_SQUARED = {name: limit * limit for name, limit in PLAUSIBLE.items()}
 
 
-@dataclass(frozen=True)
-class DetectorOutput:
+class DetectorOutput(NamedTuple):
     """One update's result.
 
     Attributes:
@@ -158,13 +158,27 @@ class OfflineResult:
 
 def validate(robot_dof: int, t: Any, t_prev: float | None, **channels: Any) -> str | None:
     """The reason a sample cannot be trusted, or None."""
+    # Fast path for the common case (float arrays of the right shape): one dot product per channel is
+    # NaN, inf or above the bound whenever an element is non-finite or implausible.
+    if type(t) in (float, np.float64) and (t_prev is None or t > t_prev):
+        for name, value in channels.items():
+            if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (robot_dof,):
+                if value @ value <= _PLAUSIBLE_SQUARED[name]:
+                    continue
+            elif value is None and name == "tau_cmd":
+                continue
+            break
+        else:
+            return None
     if not isinstance(t, (int, float, np.floating, np.integer)) or not math.isfinite(float(t)):
         return f"time stamp t is not a finite number ({t!r})"
     if t_prev is not None and float(t) <= t_prev:
         return f"time stamp t = {float(t)!r} does not increase (previous {t_prev!r})"
     for name, value in channels.items():
         if value is None:
-            continue
+            if name == "tau_cmd":  # optional
+                continue
+            return f"{name} is missing"
         try:
             array = np.asarray(value, dtype=float)
         except (TypeError, ValueError):
@@ -212,12 +226,11 @@ class Detector(ABC):
         self.nominal = nominal if nominal is not None else NominalModel(robot)
         if self.nominal.robot.joint_names != robot.joint_names:
             raise ValueError("nominal model belongs to another robot")
-        self.stop = stop if stop is not None else StopRule()
-        self.stop.check(self.channels)
         self._t_prev: float | None = None
         self._above = 0
         self._live = False
         self._setup()
+        self.stop = stop if stop is not None else StopRule()
 
     # -- to implement -------------------------------------------------------------------------------
     def _setup(self) -> None:  # noqa: B027 - optional hook
@@ -252,8 +265,24 @@ class Detector(ABC):
     # -- online ---------------------------------------------------------------------------------------
     @property
     def thresholds(self) -> np.ndarray:
-        th = self.stop.thresholds
-        return np.full(self.channels, np.inf) if th is None else np.broadcast_to(th, (self.channels,)).copy()
+        return self._thresholds
+
+    @property
+    def stop(self) -> StopRule:
+        """The stop rule (assign a new one to recalibrate)."""
+        return self._stop
+
+    @stop.setter
+    def stop(self, rule: StopRule) -> None:
+        if not isinstance(rule, StopRule):
+            raise ValueError(f"stop must be a StopRule, got {type(rule).__name__}")
+        rule.check(self.channels)
+        self._stop = rule
+        th = rule.thresholds
+        self._thresholds = (
+            np.full(self.channels, np.inf) if th is None else np.broadcast_to(th, (self.channels,)).copy()
+        )
+        self._thresholds.setflags(write=False)
 
     def reset(self, t: float, q, dq, tau, *, terms: NominalTerms | None = None) -> DetectorOutput:
         """Start with the first sample (its signal is zero)."""
@@ -269,43 +298,52 @@ class Detector(ABC):
         try:
             fault = validate(self.robot.dof, t, self._t_prev, q=q, dq=dq, tau=tau, tau_cmd=tau_cmd)
             if fault is None:
-                t = float(t)
                 q, dq, tau = (np.asarray(v, dtype=float) for v in (q, dq, tau))
                 tau_cmd = None if tau_cmd is None else np.asarray(tau_cmd, dtype=float)
-                if terms is None and self.needs_terms:
-                    terms = self.nominal.terms(q, dq)
-                if not getattr(self, "_live", False):
-                    self._init(t, q, dq, tau, terms)
-                    self._live = True
-                    signal = np.zeros(self.channels)
-                else:
-                    signal = self._step(t, t - self._t_prev, q, dq, tau, tau_cmd, terms)
-                if not np.all(np.isfinite(signal)):
-                    fault = "estimate is not finite (inputs out of the model's range)"
-                else:
-                    self._t_prev = t
-                    return self._decide(signal)
+                return self.advance(float(t), q, dq, tau, tau_cmd, terms)
         except Exception as exc:  # fail safe: nothing escapes update
             fault = f"{type(exc).__name__}: {exc}"
+        return self.fail(fault)
+
+    def advance(self, t: float, q, dq, tau, tau_cmd, terms: NominalTerms | None) -> DetectorOutput:
+        """`update` for a sample already validated (by `validate`, e.g. once for a `DetectorBank`)."""
+        try:
+            if terms is None and self.needs_terms:
+                terms = self.nominal.terms(q, dq)
+            if self._live:
+                signal = self._step(t, t - self._t_prev, q, dq, tau, tau_cmd, terms)
+            else:
+                self._init(t, q, dq, tau, terms)
+                self._live = True
+                signal = np.zeros(self.channels)
+            if not math.isfinite(signal @ signal):
+                return self.fail("estimate is not finite (inputs out of the model's range)")
+        except Exception as exc:  # fail safe: nothing escapes update
+            return self.fail(f"{type(exc).__name__}: {exc}")
+        self._t_prev = t
+        return self._decide(signal)
+
+    def fail(self, fault: str) -> DetectorOutput:
+        """The fail-safe output: stop, with the reason; the estimator restarts at the next valid sample."""
         self._live = False
         self._above = 0
-        return DetectorOutput(
-            signal=np.full(self.channels, np.nan), threshold=self.thresholds, alarm=True, level=2, fault=fault
-        )
+        return DetectorOutput(np.full(self.channels, np.nan), self._thresholds, True, 2, fault)
 
     def _decide(self, signal: np.ndarray) -> DetectorOutput:
-        rule = self.stop
-        magnitude = np.abs(signal)
+        rule = self._stop
         level = 0
-        if rule.contact_thresholds is not None and np.any(magnitude > rule.contact_thresholds):
+        if rule.thresholds is None and rule.contact_thresholds is None:
+            return DetectorOutput(signal, self._thresholds, False, 0, None)
+        magnitude = np.abs(signal)
+        if rule.contact_thresholds is not None and (magnitude > rule.contact_thresholds).any():
             level = 1
-        if rule.thresholds is not None and np.any(magnitude > rule.thresholds):
+        if rule.thresholds is not None and (magnitude > rule.thresholds).any():
             self._above += 1
         else:
             self._above = 0
         if self._above >= rule.debounce:
             level = 2
-        return DetectorOutput(signal=signal, threshold=self.thresholds, alarm=level == 2, level=level)
+        return DetectorOutput(signal, self._thresholds, level == 2, level, None)
 
     # -- offline --------------------------------------------------------------------------------------
     def evaluate(self, rec: Recording, terms: TermsBatch | None = None) -> OfflineResult:
@@ -336,22 +374,35 @@ class Detector(ABC):
         )
 
     def _valid_rows(self, rec: Recording, fault: np.ndarray) -> np.ndarray:
-        valid = np.ones(len(rec), dtype=bool)
-        t_prev = None
-        for k in range(len(rec)):
-            reason = validate(
+        """Rows that `validate` accepts (vectorised; the reasons are filled in for the others)."""
+        ok = np.isfinite(rec.t)
+        for name in ("q", "dq", "tau", "tau_cmd"):
+            value = getattr(rec, name)
+            if value is not None:
+                ok &= np.all(np.isfinite(value) & (np.abs(value) <= PLAUSIBLE[name]), axis=1)
+        candidates = np.flatnonzero(ok)
+        t = rec.t[candidates]
+        if np.any(np.diff(t) <= 0):  # time goes back somewhere: keep only rows after the last valid time
+            keep, t_last = [], -np.inf
+            for k, tk in zip(candidates, t, strict=True):
+                if tk > t_last:
+                    keep.append(k)
+                    t_last = tk
+            candidates = np.array(keep, dtype=int)
+        valid = np.zeros(len(rec), dtype=bool)
+        valid[candidates] = True
+        last_valid = np.maximum.accumulate(np.where(valid, np.arange(len(rec)), -1))
+        for k in np.flatnonzero(~valid):
+            prev = last_valid[k - 1] if k > 0 else -1
+            fault[k] = validate(
                 self.robot.dof,
                 rec.t[k],
-                t_prev,
+                None if prev < 0 else float(rec.t[prev]),
                 q=rec.q[k],
                 dq=rec.dq[k],
                 tau=rec.tau[k],
                 tau_cmd=None if rec.tau_cmd is None else rec.tau_cmd[k],
             )
-            if reason is None:
-                t_prev = float(rec.t[k])
-            else:
-                valid[k], fault[k] = False, reason
         return valid
 
     def _replay(

@@ -42,11 +42,15 @@ class LowPass1:
     method: str = "exact"
 
     def pole(self, dt: float) -> np.ndarray:
-        return np.exp(-self.gain * dt) if self.method == "exact" else 1.0 - self.gain * dt
+        cache = self.__dict__.setdefault("_cache", {})
+        if cache.get("dt") != dt:  # the control step rarely changes: compute the pole once per step size
+            a = np.exp(-self.gain * dt) if self.method == "exact" else 1.0 - self.gain * dt
+            cache.update(dt=dt, a=a, b=1.0 - a)
+        return cache["a"]
 
     def step(self, y: np.ndarray, x: np.ndarray, dt: float) -> np.ndarray:
         a = self.pole(dt)
-        return a * y + (1.0 - a) * x
+        return a * y + self._cache["b"] * x
 
     def run(self, x: np.ndarray, dt: float, y0: np.ndarray) -> np.ndarray:
         """y_1..y_T from x_1..x_T (rows) and y_0, for a constant step ``dt``."""

@@ -1,0 +1,109 @@
+"""Detector cost: microseconds per online update and offline samples per second.
+
+    python scripts/bench_detectors.py [--seconds 10]
+
+For keti7 and panda on a recorded 10 s of the paper's cycle (paper model error, realistic sensors):
+- each detector online, given the shared nominal terms (what it adds to a control step);
+- all built-in detectors together through a DetectorBank (one evaluation of M, C, G for all), and the
+  nominal terms alone;
+- each detector offline (``evaluate``) on the recording with precomputed terms, samples per second.
+Timings are medians of 3 repetitions, measured side by side in one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from functools import partial
+
+import numpy as np
+
+from bdob_gym import detectors, robots
+from bdob_gym.control import PointToPoint
+from bdob_gym.detectors import DetectorBank, Recording
+from bdob_gym.detectors.registry import BUILTIN
+from bdob_gym.nominal import NominalModel
+from bdob_gym.simulation import ArmSimulation
+
+MOVE_DEG = np.array([0, -30, -30, 30, -30, -30, 30])
+
+
+def recording(name: str, seconds: float) -> Recording:
+    robot = robots.make(name)
+    trajectory = PointToPoint(
+        np.array([robot.home, robot.home + np.deg2rad(MOVE_DEG[: robot.dof])]), (2.0, 2.0), cycle=True
+    )
+    sim = ArmSimulation(robot, model_error="paper", sensors="realistic", trajectory=trajectory)
+    samples = [sim.reset(seed=0)] + [sim.step() for _ in range(int(seconds / sim.control_dt))]
+    return Recording(
+        t=np.array([s.signals.t for s in samples]),
+        q=np.array([s.signals.q for s in samples]),
+        dq=np.array([s.signals.dq for s in samples]),
+        tau=np.array([s.signals.tau for s in samples]),
+        tau_cmd=np.array([s.signals.tau_cmd for s in samples]),
+    )
+
+
+def median_time(fn, repeats: int = 3) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def run_online(det, rec: Recording, terms: list) -> None:
+    det.reset(rec.t[0], rec.q[0], rec.dq[0], rec.tau[0], terms=terms[0])
+    for k in range(1, len(rec)):
+        det.update(rec.t[k], rec.q[k], rec.dq[k], rec.tau[k], rec.tau_cmd[k], terms=terms[k])
+
+
+def run_bank(bank: DetectorBank, rec: Recording) -> None:
+    bank.reset(rec.t[0], rec.q[0], rec.dq[0], rec.tau[0])
+    for k in range(1, len(rec)):
+        bank.update(rec.t[k], rec.q[k], rec.dq[k], rec.tau[k], rec.tau_cmd[k])
+
+
+def run_terms(nominal: NominalModel, rec: Recording) -> None:
+    for k in range(len(rec)):
+        nominal.terms(rec.q[k], rec.dq[k])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--seconds", type=float, default=10.0, help="recorded seconds per robot")
+    args = parser.parse_args()
+    names = list(BUILTIN)
+    for robot_name in ("keti7", "panda"):
+        rec = recording(robot_name, args.seconds)
+        robot = robots.make(robot_name)
+        nominal = NominalModel(robot)
+        T = len(rec)
+        batch = nominal.terms_batch(rec.q, rec.dq)
+        terms = [batch.at(k, rec.q[k], rec.dq[k]) for k in range(T)]
+        print(f"\n{robot_name} ({robot.dof} DOF), {T} samples")
+        t_terms = median_time(partial(run_terms, nominal, rec)) / T
+        print(f"  nominal terms (M, C, G, p, C^T q', friction, U_g), once per step: {t_terms * 1e6:6.1f} us")
+        print(f"  {'detector':18s} {'online us/update':>17s} {'offline samples/s':>18s}")
+        total = 0.0
+        for name in names:
+            det = detectors.make(name, robot, nominal=nominal)
+            t_on = median_time(partial(run_online, det, rec, terms)) / T
+            t_off = median_time(partial(det.evaluate, rec, batch))
+            total += t_on
+            print(f"  {name:18s} {t_on * 1e6:17.1f} {T / t_off:18,.0f}")
+        print(f"  sum of the {len(names)} single updates (terms given): {total * 1e6:.1f} us")
+        bank = DetectorBank([detectors.make(n, robot, nominal=nominal) for n in names], nominal)
+        t_bank = median_time(partial(run_bank, bank, rec)) / T
+        print(
+            f"  all {len(names)} in one DetectorBank: {t_bank * 1e6:.1f} us per control step with the terms, "
+            f"{(t_bank - t_terms) * 1e6:.1f} us without"
+        )
+
+
+if __name__ == "__main__":
+    main()
