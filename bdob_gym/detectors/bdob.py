@@ -61,4 +61,6 @@ class BdDOB(BandPassDetector):
 
     def corner(self, dq: np.ndarray) -> np.ndarray | float:
         """w_c = V max_i |q'_i| + U (rad/s), per row of ``dq``."""
+        if dq.ndim == 1:
+            return self.V * float(np.abs(dq).max()) + self.params.U
         return self.V * np.max(np.abs(dq), axis=-1) + self.params.U

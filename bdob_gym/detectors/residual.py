@@ -33,15 +33,17 @@ def quadrature_step(h: np.ndarray, hist: list[np.ndarray], dt: float, dt_prev: f
     """Integral of a sampled signal over the last interval: Adams-Moulton 3 if the last two steps are
     equal and two past samples exist (``hist`` = [h_{k-2}, h_{k-1}] or [h_{k-1}]), else the trapezoid."""
     if len(hist) >= 2 and dt_prev is not None and abs(dt - dt_prev) <= 1e-9 * dt:
-        return dt * (5.0 * h + 8.0 * hist[-1] - hist[-2]) / 12.0
-    return 0.5 * dt * (h + hist[-1])
+        c = dt / 12.0
+        return (5.0 * c) * h + (8.0 * c) * hist[-1] - c * hist[-2]
+    return (0.5 * dt) * (h + hist[-1])
 
 
 def quadrature_run(h: np.ndarray, dt: float) -> np.ndarray:
     """`quadrature_step` over rows 1..T-1 of a uniformly sampled ``h`` (row 0 starts the history)."""
-    quad = 0.5 * dt * (h[1:] + h[:-1])
+    quad = (0.5 * dt) * (h[1:] + h[:-1])
     if len(h) > 2:
-        quad[1:] = dt * (5.0 * h[2:] + 8.0 * h[1:-1] - h[:-2]) / 12.0
+        c = dt / 12.0
+        quad[1:] = (5.0 * c) * h[2:] + (8.0 * c) * h[1:-1] - c * h[:-2]
     return quad
 
 
