@@ -39,6 +39,7 @@ class Plant:
         self.robot = scene.robot
         self.model = copy.copy(scene.model)
         self.data = mujoco.MjData(self.model)
+        self._scratch = mujoco.MjData(self.model)
         self._dofs = scene.dof_adr
         self._qpos = scene.qpos_adr
         self._catalogue_coulomb = self.model.dof_frictionloss[self._dofs].copy()
@@ -51,6 +52,9 @@ class Plant:
         self._jacr = np.zeros((3, self.model.nv))
         self._efc = np.zeros(0)
         self._qfrc = np.zeros(self.model.nv)
+        self._wrench = np.zeros(6)
+        self._slot_geoms = {slot.geom_id for slot in scene.slots}
+        self.peak_contact_force = 0.0
 
     @property
     def timestep(self) -> float:
@@ -60,7 +64,15 @@ class Plant:
         """Make the plant the true arm: catalogue values changed by ``error`` (no recompiling)."""
         error.apply(self.scene, self.model, self.catalogue)
         self.coulomb = self._catalogue_coulomb + error.coulomb
-        mujoco.mj_setConst(self.model, self.data)
+        self.refresh_constants()
+
+    def refresh_constants(self) -> None:
+        """Recompute MuJoCo's derived constants after a change of masses or inertias (no recompiling).
+
+        MuJoCo caches, among others, the joint-space inertia of "simple" bodies (``dof_M0``); without this,
+        a runtime change of ``body_mass`` does not reach the dynamics. Runs on a scratch ``MjData`` so the
+        simulation state is untouched."""
+        mujoco.mj_setConst(self.model, self._scratch)
 
     def reset(self, q: np.ndarray, dq: np.ndarray | None = None) -> None:
         """Start at joint positions ``q`` (rad) and speeds ``dq`` (rad/s)."""
@@ -93,6 +105,7 @@ class Plant:
         data, dofs = self.data, self._dofs
         data.ctrl[self.scene.actuator_ids] = tau
         h = self.model.opt.timestep
+        self.peak_contact_force = 0.0
         for _ in range(n_substeps):
             # Coulomb friction at the substep's midpoint speed (predicted with the last acceleration), so
             # that holding it over the substep errs by O(h^2), not O(h). Right after a reset the last
@@ -101,7 +114,26 @@ class Plant:
             self._fresh = False
             data.qfrc_applied[dofs] = -coulomb_friction(self.coulomb, v_mid)
             mujoco.mj_step(self.model, data)
+            if data.ncon:
+                self.peak_contact_force = max(
+                    self.peak_contact_force, float(np.linalg.norm(self.contact_force()))
+                )
         return tau
+
+    def contact_force(self) -> np.ndarray:
+        """World-frame force (N) that body parts exert on the arm, summed over the current contacts."""
+        total = np.zeros(3)
+        data = self.data
+        for i in range(data.ncon):
+            contact = data.contact[i]
+            if contact.efc_address < 0:
+                continue
+            mujoco.mj_contactForce(self.model, data, i, self._wrench)
+            # The normal points from geom1 to geom2 (MuJoCo may order a pair's geoms by type): the push
+            # on the robot is along +normal if the robot geom is geom2, else along -normal.
+            sign = 1.0 if contact.geom1 in self._slot_geoms else -1.0
+            total += sign * contact.frame[:3] * self._wrench[0]
+        return total
 
     def external_torque(self) -> np.ndarray:
         """True external joint torque tau_ext = sum J^T F over contacts and applied wrenches, N m."""

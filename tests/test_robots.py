@@ -25,9 +25,11 @@ def test_catalogue_robot_is_consistent(name):
         joint = model.actuator_trnid[a, 0]
         assert model.joint(joint).name == robot.joint_names[i]
         assert model.actuator_ctrlrange[a, 1] == pytest.approx(robot.tau_max[i])
-    # The arm collides with body parts but never with itself.
-    assert np.all(model.geom_contype[scene.robot_geom_ids] == 1)
-    assert np.all(model.geom_conaffinity[scene.robot_geom_ids] == 0)
+    # The arm collides with body parts (explicit pairs) but never with itself.
+    assert len(scene.robot_geom_ids) > 0
+    assert np.all(model.geom_contype == 0) and np.all(model.geom_conaffinity == 0)
+    assert set(model.pair_geom1) == set(scene.robot_geom_ids)
+    assert set(model.pair_geom2) == {slot.geom_id for slot in scene.slots}
 
 
 def test_expected_catalogue():
@@ -115,7 +117,6 @@ def test_slots_and_payload_change_without_recompiling():
     data = mujoco.MjData(model)
     slot = scene.slots[1]
     model.body_mass[scene.payload_body_id] = 5.0
-    model.geom_conaffinity[slot.geom_id] = 1
     data.mocap_pos[slot.mocap_id] = [0.3, 0.0, 0.0]
     mujoco.mj_forward(model, data)
     assert data.xpos[slot.body_id] == pytest.approx([0.3, 0.0, 0.0])

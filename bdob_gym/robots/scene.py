@@ -8,8 +8,10 @@ The scene is the robot's own MJCF plus two kinds of placeholders whose parameter
 - **body slots**, each a mocap body carrying a sphere on a slide joint, parked far away with collisions
   off; the contact generator turns one into a human body part (mass, size, stiffness, approach speed).
 
-Collision filtering: robot geoms get ``contype=1, conaffinity=0`` and slot geoms ``contype=0`` with
-``conaffinity`` 0 (parked) or 1 (active): the arm then touches body parts but never itself.
+Collisions: every contact is an explicit ``<pair>`` between a robot collision geom and a slot geom
+(``condim`` 1, ``solimp = 0.999 0.999 0.001``, a negative ``solref`` set per contact), and all geoms
+have ``contype = conaffinity = 0``: the arm touches body parts but never itself, and each pair keeps its
+own parameters out of MuJoCo's solmix averaging (SPEC section 7).
 """
 
 from __future__ import annotations
@@ -29,9 +31,13 @@ def _slot_name(i: int) -> str:
     return f"bdob_slot{i}"
 
 
+CONTACT_SOLIMP = [0.999, 0.999, 0.001, 0.5, 2.0]
+
+
 @dataclass(frozen=True)
 class BodySlot:
-    """Indices of one placeholder body in the compiled scene."""
+    """Indices of one placeholder body in the compiled scene; ``pair_ids``: its contact pairs with the
+    robot's collision geoms (``pair_geoms``, same order)."""
 
     mocap_id: int
     body_id: int
@@ -39,6 +45,8 @@ class BodySlot:
     joint_id: int
     qpos_adr: int
     dof_adr: int
+    pair_ids: tuple[int, ...]
+    pair_geoms: tuple[int, ...]
 
 
 @dataclass(frozen=True)
@@ -100,9 +108,12 @@ def build_scene(
         joint.armature = robot.armature[i]
         joint.damping = [robot.damping[i], 0.0, 0.0]  # linear term; mujoco 3.9 also holds nonlinear ones
         joint.frictionloss = robot.frictionloss[i]
-    for geom in spec.geoms:
+    collision_geoms = []
+    for i, geom in enumerate(spec.geoms):
         if geom.contype or geom.conaffinity:
-            geom.contype, geom.conaffinity = 1, 0
+            geom.name = geom.name or f"bdob_robot_geom{i}"
+            collision_geoms.append(geom.name)
+        geom.contype, geom.conaffinity = 0, 0
     payload = spec.body(robot.flange_body).add_body(name=PAYLOAD_BODY)
     payload.mass = 0.0
     payload.inertia = [0.0, 0.0, 0.0]
@@ -124,6 +135,15 @@ def build_scene(
             conaffinity=0,
             rgba=[0.9, 0.6, 0.5, 1.0],
         )
+        for geom_name in collision_geoms:
+            spec.add_pair(
+                name=f"{_slot_name(i)}_{geom_name}",
+                geomname1=geom_name,
+                geomname2=_slot_name(i) + "_geom",
+                condim=1,
+                solref=[-1e4, 0.0],
+                solimp=CONTACT_SOLIMP,
+            )
     model = spec.compile()
 
     def jid(name: str) -> int:
@@ -146,6 +166,13 @@ def build_scene(
                 joint_id=joint,
                 qpos_adr=int(model.jnt_qposadr[joint]),
                 dof_adr=int(model.jnt_dofadr[joint]),
+                pair_ids=tuple(
+                    mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PAIR, f"{_slot_name(i)}_{g}")
+                    for g in collision_geoms
+                ),
+                pair_geoms=tuple(
+                    mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in collision_geoms
+                ),
             )
         )
         slot_bodies.update([body, model.body_parentid[body]])
@@ -154,9 +181,7 @@ def build_scene(
         for b in range(model.nbody)
         if b != payload_id and b not in slot_bodies and is_below(model, b, first_link)
     ]
-    geoms = [
-        g for g in range(model.ngeom) if model.geom_bodyid[g] in set(links) and model.geom_contype[g] == 1
-    ]
+    geoms = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in collision_geoms]
     return Scene(
         robot=robot,
         model=model,

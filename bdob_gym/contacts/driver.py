@@ -1,0 +1,255 @@
+"""Turning a `ContactEvent` into physics: a body part in one of the scene's slots (`bdob_gym.robots.scene`).
+
+The part is a sphere of the region's size on a slide joint whose axis points at the contact point on the
+link's surface, with the region's effective mass m_H. The contact is an explicit pair with
+``solref = (-K_s, 0)``, ``solimp = 0.999 0.999 0.001``: MuJoCo's contact stiffness is mass-normalised, its
+force stiffness is mu d K_s with mu the contact's effective mass, so
+
+    K_s = k / (mu d),   mu = (1/m_H + 1/m_R)^-1,   m_R = 1 / (n^T J M^-1 J^T n)
+
+(m_R: the true arm's reflected mass at the contact point along the approach direction n, evaluated when
+the part is placed) gives the region's stiffness k (SPEC section 7, measured there within 0.5 % of the
+two-body model). The force then arises in the physics: the arm's motion and its stop reaction shape it.
+
+- transient: the part moves freely (no spring), at the drawn speed toward the link, or stands still in
+  the path of the link's motion (``run_into``);
+- push, clamp, guide: a spring (the person's arm, or the rigid environment of a clamp, in series with
+  the region's own stiffness) drives the part, which starts touching the link at rest: its reference
+  advances (raised cosine, the drawn mean speed) until the target force would be reached against a still
+  arm, holds, retreats; a moving or yielding arm changes the force, as it would.
+
+Nothing is recompiled: every change is to runtime model fields (``mocap_pos``, ``body_mass``,
+``pair_solref``, ``jnt_stiffness``, ``qpos_spring``, ``dof_damping``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from bdob_gym.contacts.body_model import REGIONS, reduced_mass
+from bdob_gym.contacts.generator import GAP_M, ContactEvent
+from bdob_gym.plant import Plant
+from bdob_gym.robots.scene import CONTACT_SOLIMP
+
+_D_IMPEDANCE = CONTACT_SOLIMP[0]
+
+
+@dataclass
+class ActiveContact:
+    """State of the event being played, and what was measured of it (for the labels)."""
+
+    event: ContactEvent
+    geom: int
+    point: np.ndarray
+    normal: np.ndarray
+    mu: float
+    robot_mass: float
+    start: float
+    touched_at: float | None = None
+    peak_force: float = 0.0
+
+
+def series_stiffness(event: ContactEvent) -> float:
+    """The stiffness behind the part (person's arm or environment) in series with the region's, N/m."""
+    return 1.0 / (1.0 / event.stiffness + 1.0 / REGIONS[event.region].stiffness)
+
+
+def quasi_static_advance(event: ContactEvent) -> float:
+    """Depth (m) by which the spring reference advances: the target force against a still arm."""
+    return event.target_force / series_stiffness(event)
+
+
+def _quat_x_to(direction: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) rotating the x axis onto ``direction``."""
+    x = np.array([1.0, 0.0, 0.0])
+    axis = np.cross(x, direction)
+    s, c = np.linalg.norm(axis), float(x @ direction)
+    if s < 1e-12:
+        return np.array([1.0, 0.0, 0.0, 0.0]) if c > 0 else np.array([0.0, 0.0, 0.0, 1.0])
+    angle = np.arctan2(s, c)
+    return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis / s])
+
+
+class ContactDriver:
+    """Plays a list of contact events in slot ``slot`` of ``plant``'s scene, one at a time."""
+
+    def __init__(self, plant: Plant, slot: int = 0) -> None:
+        if not plant.scene.slots:
+            raise ValueError("the scene has no body slot: build it with n_body_slots >= 1")
+        self.plant, self.slot = plant, plant.scene.slots[slot]
+        model = plant.model
+        self.link_geoms = {
+            model.body(int(model.geom_bodyid[g])).name: [
+                int(h) for h in plant.scene.robot_geom_ids if model.geom_bodyid[h] == model.geom_bodyid[g]
+            ]
+            for g in plant.scene.robot_geom_ids
+            if model.geom_bodyid[g] in set(plant.scene.link_body_ids)
+        }
+        self._jacp = np.zeros((3, model.nv))
+        self._jacr = np.zeros((3, model.nv))
+        self.events: list[ContactEvent] = []
+        self.active: ActiveContact | None = None
+        self.finished: list[ActiveContact] = []
+
+    @property
+    def links(self) -> list[str]:
+        """Link bodies that can be touched (moving links with collision geoms)."""
+        return list(self.link_geoms)
+
+    def start(self, events: list[ContactEvent]) -> None:
+        """Begin an episode with ``events`` (sorted by onset)."""
+        self.events = sorted(events, key=lambda e: e.onset)
+        self.active, self.finished = None, []
+        self._park()
+
+    def before_step(self, t: float) -> None:
+        """Advance the contact timeline to time ``t`` (call before each control step)."""
+        if self.active is not None:
+            contact = self.active
+            if t >= contact.start + contact.event.duration:
+                self.finished.append(contact)
+                self.active = None
+                self._park()
+            elif contact.event.stiffness:
+                self._drive(contact, t)
+        if self.active is None and self.events and t >= self.events[0].onset:
+            self.active = self._place(self.events.pop(0), t)
+
+    def after_step(self, t: float) -> None:
+        """Record the first touch and the peak force of the active contact (call after each control step)."""
+        contact, force = self.active, self.plant.peak_contact_force
+        if contact is not None and force > 0:
+            if contact.touched_at is None:
+                contact.touched_at = t
+            contact.peak_force = max(contact.peak_force, force)
+
+    # -- placement -----------------------------------------------------------------------------------
+    def _place(self, event: ContactEvent, t: float) -> ActiveContact:
+        plant, model, data, slot = self.plant, self.plant.model, self.plant.data, self.slot
+        body = REGIONS[event.region]
+        geoms = self.link_geoms.get(event.link)
+        if not geoms:
+            raise ValueError(f"link {event.link!r} has no collision geom; links: {', '.join(self.links)}")
+        geom = geoms[int(event.along * len(geoms)) % len(geoms)]
+        rot = data.geom_xmat[geom].reshape(3, 3)
+        aabb = model.geom_aabb[geom]
+        axis = int(np.argmax(aabb[3:]))
+        local = aabb[:3].copy()
+        local[axis] += (2 * event.along - 1) * 0.8 * aabb[3 + axis]
+        target = data.geom_xpos[geom] + rot @ local
+        approach_from = self._approach(event, target, rot)
+        start = target + approach_from * (model.geom_rbound[geom] * 2 + 0.1)
+        hit = self._ray(geom, start, -approach_from)
+        model.geom_size[slot.geom_id, 0] = body.radius
+        model.geom_rbound[slot.geom_id] = body.radius
+        # The part moves along the surface normal at the contact point, so that the contact's normal is its
+        # slide axis: nearest points between the link geom and the sphere placed out along the ray.
+        data.qpos[slot.qpos_adr] = 0.0
+        data.mocap_pos[slot.mocap_id] = hit + approach_from * (body.radius + 0.05)
+        mujoco.mj_kinematics(model, data)
+        fromto = np.zeros(6)
+        mujoco.mj_geomDistance(model, data, geom, slot.geom_id, 1.0, fromto)
+        point, outward = fromto[:3].copy(), fromto[3:] - fromto[:3]
+        length = np.linalg.norm(outward)
+        outward = outward / length if length > 1e-9 else approach_from
+        normal = -outward  # the part's direction of motion, into the link
+        robot_mass = self._reflected_mass(int(model.geom_bodyid[geom]), point, normal)
+        mu = reduced_mass(body.mass, robot_mass)
+        gap = GAP_M if event.kind == "transient" else 0.0  # a push starts touching, at rest
+        center = point + outward * (body.radius + gap)
+        data.mocap_pos[slot.mocap_id] = center
+        data.mocap_quat[slot.mocap_id] = _quat_x_to(normal)
+        # Keep clear of the arm's other geoms (neighbouring links overlap near the joints): back out along
+        # the normal until every pair starts with at least the gap.
+        for _ in range(20):
+            mujoco.mj_kinematics(model, data)
+            clearance = min(
+                mujoco.mj_geomDistance(model, data, g, slot.geom_id, 1.0, None) for g in slot.pair_geoms
+            )
+            if clearance >= 0.99 * gap - 1e-9:
+                break
+            center = center + outward * (gap - clearance)
+            data.mocap_pos[slot.mocap_id] = center
+        data.qvel[slot.dof_adr] = event.speed if event.kind == "transient" else 0.0
+        model.body_mass[slot.body_id] = body.mass
+        model.body_inertia[slot.body_id] = 0.4 * body.mass * body.radius**2
+        model.pair_solref[list(slot.pair_ids)] = [-body.stiffness / (mu * _D_IMPEDANCE), 0.0]
+        # Quasi-static contacts: MuJoCo's soft contact is nearly rigid against a steady load (its static
+        # compliance comes from the impedance regulariser, about 1/1000 of the dynamic one at d = 0.999), so
+        # the region's compliance goes into the drive spring, in series with what is behind the part.
+        spring = series_stiffness(event) if event.stiffness else 0.0
+        model.jnt_stiffness[slot.joint_id] = spring
+        model.dof_damping[slot.dof_adr] = 2 * 0.7 * np.sqrt(spring * body.mass)
+        model.qpos_spring[slot.qpos_adr] = 0.0
+        plant.refresh_constants()
+        mujoco.mj_forward(model, data)
+        return ActiveContact(event, geom, point, normal, mu, robot_mass, start=t)
+
+    def _approach(self, event: ContactEvent, target: np.ndarray, rot: np.ndarray) -> np.ndarray:
+        """Unit vector from the contact point toward where the part comes from."""
+        if event.kind == "transient" and event.run_into:
+            velocity = self._point_velocity(event.link, target)
+            speed = np.linalg.norm(velocity)
+            if speed > 1e-3:  # the part stands in the path of the link's motion
+                return velocity / speed
+        return rot @ event.direction
+
+    def _point_velocity(self, link: str, point: np.ndarray) -> np.ndarray:
+        model, data = self.plant.model, self.plant.data
+        mujoco.mj_jac(model, data, self._jacp, None, point, model.body(link).id)
+        return self._jacp @ data.qvel
+
+    def _ray(self, geom: int, start: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        model, data = self.plant.model, self.plant.data
+        if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_MESH:
+            distance = mujoco.mj_rayMesh(model, data, geom, start, direction)
+        else:
+            distance = mujoco.mju_rayGeom(
+                data.geom_xpos[geom],
+                data.geom_xmat[geom],
+                model.geom_size[geom],
+                start,
+                direction,
+                int(model.geom_type[geom]),
+            )
+        if distance < 0:  # missed (a concave mesh): aim at the geom's centre instead
+            return data.geom_xpos[geom].copy()
+        return start + distance * direction
+
+    def _reflected_mass(self, body: int, point: np.ndarray, normal: np.ndarray) -> float:
+        """m_R = 1 / (n^T J M^-1 J^T n) of the true arm at ``point`` along ``normal``, kg."""
+        model, data = self.plant.model, self.plant.data
+        mujoco.mj_jac(model, data, self._jacp, None, point, body)
+        y = self._jacp.T @ normal
+        x = np.zeros(model.nv)
+        mujoco.mj_solveM(model, data, x.reshape(1, -1), y.reshape(1, -1))
+        return 1.0 / max(float(y @ x), 1e-12)
+
+    # -- quasi-static drive -----------------------------------------------------------------------------
+    def _drive(self, contact: ActiveContact, t: float) -> None:
+        """Move the spring reference: a raised-cosine advance (mean speed ``speed``) to the depth that gives
+        the target force against a still arm, hold, and the same back to a retreat of one gap."""
+        event = contact.event
+        advance = quasi_static_advance(event)
+        ramp = advance / event.speed
+        tau = t - contact.start
+        if tau < ramp:
+            reference = advance * 0.5 * (1.0 - np.cos(np.pi * tau / ramp))
+        elif tau < ramp + event.hold:
+            reference = advance
+        else:
+            s = min((tau - ramp - event.hold) / ramp, 1.0)
+            reference = (advance + GAP_M) * 0.5 * (1.0 + np.cos(np.pi * s)) - GAP_M
+        self.plant.model.qpos_spring[self.slot.qpos_adr] = reference
+
+    def _park(self) -> None:
+        model, data, slot = self.plant.model, self.plant.data, self.slot
+        data.mocap_pos[slot.mocap_id] = model.body_pos[model.body_parentid[slot.body_id]]
+        data.qpos[slot.qpos_adr] = 0.0
+        data.qvel[slot.dof_adr] = 0.0
+        model.jnt_stiffness[slot.joint_id] = 0.0
+        model.dof_damping[slot.dof_adr] = 0.0
+        model.qpos_spring[slot.qpos_adr] = 0.0

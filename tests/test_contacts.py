@@ -1,0 +1,143 @@
+"""Human-like contacts: the body model, the generator, and the physics of an impact."""
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from bdob_gym import robots
+from bdob_gym.contacts import (
+    REGIONS,
+    ContactDriver,
+    ContactEvent,
+    ContactSpec,
+    preset,
+    region,
+    two_body_duration,
+    two_body_peak_force,
+)
+from bdob_gym.plant import Plant
+from bdob_gym.robots.scene import build_scene
+
+
+LATERAL = np.array([1.0, 0.3, 0.2]) / np.linalg.norm([1.0, 0.3, 0.2])  # across the link, in its frame
+
+
+def weightless(plant):
+    """No gravity, and no gravity compensation of the body part (it would push without gravity)."""
+    plant.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_GRAVITY
+    plant.model.body_gravcomp[plant.scene.slots[0].body_id] = 0.0
+
+
+def free_impact(robot_name, link, region_name, speed=0.3):
+    """A part hits a free-floating arm (no gravity, no torque): the two-body situation of ISO/TS 15066."""
+    plant = Plant(build_scene(robots.make(robot_name)))
+    weightless(plant)
+    robot = plant.robot
+    plant.reset(robot.home)
+    driver = ContactDriver(plant)
+    event = ContactEvent(
+        onset=0.0,
+        kind="transient",
+        region=region_name,
+        link=link,
+        direction=LATERAL,
+        along=0.5,
+        speed=speed,
+        run_into=False,
+        target_force=0.0,
+        hold=0.0,
+        stiffness=0.0,
+        duration=0.5,
+    )
+    driver.start([event])
+    forces = []
+    for k in range(400):
+        driver.before_step(k * 1e-3)
+        plant.step(np.zeros(robot.dof), 10)
+        driver.after_step((k + 1) * 1e-3)
+        forces.append(plant.peak_contact_force)
+    return driver.active, np.array(forces)
+
+
+@pytest.mark.parametrize("robot_name,link", [("planar2", "link1"), ("keti7", "link4")])
+@pytest.mark.parametrize("region_name", ["hand", "lower_arm", "chest"])
+def test_free_impact_reproduces_the_two_body_model(robot_name, link, region_name):
+    contact, forces = free_impact(robot_name, link, region_name)
+    k = REGIONS[region_name].stiffness
+    peak = two_body_peak_force(0.3, contact.mu, k)
+    duration = two_body_duration(contact.mu, k)
+    assert contact.peak_force == pytest.approx(peak, rel=0.25)
+    measured = np.count_nonzero(forces > 0.01 * contact.peak_force) * 1e-3
+    assert measured == pytest.approx(duration, rel=0.25, abs=1.5e-3)
+
+
+def test_body_model_values_and_two_body_formulas():
+    chest = region("chest")
+    assert (chest.stiffness, chest.mass, chest.quasi_static_limit, chest.transient_limit) == (
+        25000,
+        40,
+        140,
+        280,
+    )
+    assert region("face").transient_limit == 65.0  # transient contact not permitted: the quasi-static limit
+    hand = region("hand")
+    mu = 1 / (1 / hand.mass + 1 / 10.0)
+    assert two_body_duration(mu, hand.stiffness) == pytest.approx(np.pi * np.sqrt(mu / 75000))
+    assert 0.005 < two_body_duration(mu, hand.stiffness) < 0.012  # "about 9 ms for a hand"
+    with pytest.raises(ValueError, match="unknown body region 'elbow'"):
+        region("elbow")
+
+
+def test_schedule_is_seeded_and_follows_the_spec():
+    spec = ContactSpec(rate_per_s=1.0, separation_s=0.5)
+    links = ["link1", "link2", "link3"]
+    a = spec.schedule(np.random.default_rng(4), 60.0, links)
+    b = spec.schedule(np.random.default_rng(4), 60.0, links)
+    assert [e.onset for e in a] == [e.onset for e in b] and len(a) > 15
+    assert {e.kind for e in a} == {"transient", "push", "clamp", "guide"}
+    for e, f in zip(a, a[1:], strict=False):
+        assert f.onset >= e.onset + e.duration + 0.5
+    assert all(e.region == "hand" for e in a if e.kind == "guide")
+    fixed = ContactSpec(onsets=(1.005,), links=("link1",)).schedule(np.random.default_rng(0), 3.0, links)
+    assert [(e.onset, e.link) for e in fixed] == [(1.005, "link1")]
+    assert preset("off").schedule(np.random.default_rng(0), 10.0, links) == []
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"rate_per_s": -1.0}, "rate_per_s must be a non-negative"),
+        ({"mix": {"kick": 1.0}}, "mix must give"),
+        ({"regions": ("tail",)}, "unknown body region"),
+        ({"human_speed_m_s": (0.5, 0.1)}, "human_speed_m_s must be a"),
+        ({"run_into_share": 2.0}, "run_into_share"),
+    ],
+)
+def test_bad_contact_spec_names_the_parameter(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        ContactSpec(**kwargs)
+
+
+@pytest.mark.parametrize("kind", ["push", "clamp", "guide"])
+def test_quasi_static_contacts_reach_their_target_force(kind):
+    plant = Plant(build_scene(robots.make("keti7")))
+    weightless(plant)
+    plant.reset(plant.robot.home)
+    # a still, very stiff arm: hold it with a stiff joint spring
+    plant.model.jnt_stiffness[: plant.robot.dof] = 1e5
+    spec = ContactSpec(onsets=(0.0,), mix={kind: 1.0}, links=("link4",))
+    # mid-link, away from the neighbouring links, so that the contact normal is the drive's axis
+    event = dataclasses.replace(spec.schedule(np.random.default_rng(1), 10.0, ["link4"])[0], along=0.5)
+    driver = ContactDriver(plant)
+    driver.start([event])
+    peak = 0.0
+    for k in range(int(event.duration * 1000)):
+        driver.before_step(k * 1e-3)
+        plant.step(np.zeros(plant.robot.dof), 10)
+        driver.after_step((k + 1) * 1e-3)
+        peak = max(peak, plant.peak_contact_force)
+    assert peak == pytest.approx(event.target_force, rel=0.2)
+    if kind == "guide":
+        assert peak < 25.0
