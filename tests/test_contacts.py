@@ -1,6 +1,7 @@
 """Human-like contacts: the body model, the generator, and the physics of an impact."""
 
 import dataclasses
+import itertools
 
 import mujoco
 import numpy as np
@@ -19,7 +20,6 @@ from bdob_gym.contacts import (
 )
 from bdob_gym.plant import Plant
 from bdob_gym.robots.scene import build_scene
-
 
 LATERAL = np.array([1.0, 0.3, 0.2]) / np.linalg.norm([1.0, 0.3, 0.2])  # across the link, in its frame
 
@@ -97,7 +97,7 @@ def test_schedule_is_seeded_and_follows_the_spec():
     b = spec.schedule(np.random.default_rng(4), 60.0, links)
     assert [e.onset for e in a] == [e.onset for e in b] and len(a) > 15
     assert {e.kind for e in a} == {"transient", "push", "clamp", "guide"}
-    for e, f in zip(a, a[1:], strict=False):
+    for e, f in itertools.pairwise(a):
         assert f.onset >= e.onset + e.duration + 0.5
     assert all(e.region == "hand" for e in a if e.kind == "guide")
     fixed = ContactSpec(onsets=(1.005,), links=("link1",)).schedule(np.random.default_rng(0), 3.0, links)
