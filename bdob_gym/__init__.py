@@ -5,3 +5,7 @@ Flow of one control step (see STYLE.md): plant (MuJoCo, true parameters) -> sens
 """
 
 __version__ = "0.1.0"
+
+from bdob_gym.registration import register_all as _register_all
+
+_register_all()

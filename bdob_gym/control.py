@@ -181,6 +181,14 @@ class Controller:
         self._integral[:] = 0.0
         self._t_last = None
 
+    def settle(self, terms: NominalTerms, ddq_ref: np.ndarray, tau: np.ndarray) -> None:
+        """Set the integral so that, with zero tracking error, the computed-torque law outputs ``tau``:
+        the steady state of an arm that has followed its reference for long."""
+        if self.mode != "computed_torque":
+            return
+        feedforward = terms.M @ ddq_ref + terms.Cdq + terms.G + terms.friction
+        self._integral = np.linalg.solve(terms.M, tau - feedforward) / self.gains.omega_n**3
+
     @property
     def stopped(self) -> bool:
         return self.stopped_at is not None

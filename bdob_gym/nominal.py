@@ -103,7 +103,6 @@ class NominalModel:
     def __init__(self, robot: Robot) -> None:
         import pinocchio as pin
 
-        self._pin = pin
         self.robot = robot
         self.model = pin.buildModelFromMJCF(str(robot.mjcf_path))
         names = tuple(self.model.names[i] for i in range(1, self.model.njoints))
@@ -138,7 +137,9 @@ class NominalModel:
 
     def terms(self, q: np.ndarray, dq: np.ndarray) -> NominalTerms:
         """All nominal terms at (q, q'): CRBA for M, ``computeCoriolisMatrix`` for C, gravity for G."""
-        pin, model, data = self._pin, self.model, self.data
+        import pinocchio as pin
+
+        model, data = self.model, self.data
         q = np.asarray(q, dtype=float)
         dq = np.asarray(dq, dtype=float)
         M = self._symmetric(pin.crba(model, data, q))
@@ -166,7 +167,9 @@ class NominalModel:
         T, n = q.shape
         M, C = np.full((T, n, n), np.nan), np.full((T, n, n), np.nan)
         G, potential = np.full((T, n), np.nan), np.full(T, np.nan)
-        pin, model, data = self._pin, self.model, self.data
+        import pinocchio as pin
+
+        model, data = self.model, self.data
         finite = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(dq), axis=1)
         for k in np.flatnonzero(finite):
             M[k] = pin.crba(model, data, q[k])
@@ -187,9 +190,13 @@ class NominalModel:
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """tau = M q'' + C q' + G + tau_f (RNEA plus nominal friction), N m."""
-        tau = self._pin.rnea(self.model, self.data, np.asarray(q, float), np.asarray(dq, float), ddq)
+        import pinocchio as pin
+
+        tau = pin.rnea(self.model, self.data, np.asarray(q, float), np.asarray(dq, float), ddq)
         return np.array(tau) + self.friction(np.asarray(dq, float))
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q), symmetric."""
-        return self._symmetric(self._pin.crba(self.model, self.data, np.asarray(q, float)))
+        import pinocchio as pin
+
+        return self._symmetric(pin.crba(self.model, self.data, np.asarray(q, float)))

@@ -135,6 +135,19 @@ class Plant:
             total += sign * contact.frame[:3] * self._wrench[0]
         return total
 
+    def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """True joint torque for (q, q', q'') with no contact, N m: MuJoCo's inverse dynamics (with the
+        true masses, damping and armature) plus the true Coulomb friction. Leaves the state as it was."""
+        data, dofs = self.data, self._dofs
+        saved = data.qacc.copy()
+        data.qacc[:] = 0.0
+        data.qacc[dofs] = ddq
+        mujoco.mj_inverse(self.model, data)
+        tau = data.qfrc_inverse[dofs] + coulomb_friction(self.coulomb, np.asarray(dq, dtype=float))
+        data.qacc[:] = saved
+        mujoco.mj_forward(self.model, data)
+        return tau.copy()
+
     def external_torque(self) -> np.ndarray:
         """True external joint torque tau_ext = sum J^T F over contacts and applied wrenches, N m."""
         model, data = self.model, self.data

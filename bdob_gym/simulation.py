@@ -136,19 +136,34 @@ class ArmSimulation:
     def time(self) -> float:
         return self.step_index * self.control_dt
 
-    def reset(self, seed: int | None = None, *, model_error: ModelError | None = None) -> Sample:
-        """Draw the true plant and the sensors from ``seed`` and return the first sample (t = 0)."""
+    def reset(
+        self,
+        seed: int | None = None,
+        *,
+        model_error: ModelError | None = None,
+        trajectory: Trajectory | None = None,
+    ) -> Sample:
+        """Draw the true plant and the sensors from ``seed`` and return the first sample (t = 0).
+
+        ``trajectory`` replaces the task reference from this episode on."""
         self.rng = np.random.default_rng(seed)
         error_rng, sensor_rng = self.rng.spawn(2)
+        if trajectory is not None:
+            self.controller.task = trajectory
         self.model_error = model_error or self.error_spec.sample(self.scene, error_rng)
         self.plant.set_model_error(self.model_error)
-        q0, dq0, _ = self.controller.task.sample(0.0)
+        q0, dq0, ddq0 = self.controller.task.sample(0.0)
         self.plant.reset(q0, dq0)
         self.controller.reset()
+        # Steady start: the arm has been following its reference for long, so the torque that acted before
+        # t_0 is the true inverse dynamics, and the controller's integral holds what the model lacks.
+        tau0 = self.plant.inverse_dynamics(q0, dq0, ddq0)
+        self.plant.tau_J[:] = tau0
+        self.controller.settle(self.nominal.terms(q0, dq0), ddq0, tau0)
         self.sensors.reset(sensor_rng, self.horizon_s)
         self.step_index = 0
         self._finite = {}
-        self._sample = self._read(tau_cmd=np.zeros(self.robot.dof))
+        self._sample = self._read(tau_cmd=tau0.copy())
         return self._sample
 
     def step(self, stop: bool = False) -> Sample:

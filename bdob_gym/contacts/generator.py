@@ -240,11 +240,14 @@ PRESETS: dict[str, ContactSpec] = {
     "transient": ContactSpec(mix={"transient": 1.0}),
     "quasi_static": ContactSpec(mix={"push": 0.7, "clamp": 0.3}),
     "guiding": ContactSpec(mix={"guide": 1.0}),
+    # The paper's simulation: one transient contact at a random point of link 1 at 1.005 s.
+    "paper_sim": ContactSpec(onsets=(1.005,), links=("link1",), mix={"transient": 1.0}, run_into_share=0.0),
 }
 
 
 def preset(name: str) -> ContactSpec:
-    """The named contact preset: ``off``, ``mixed``, ``transient``, ``quasi_static`` or ``guiding``."""
+    """The named contact preset: ``off``, ``mixed``, ``transient``, ``quasi_static``, ``guiding`` or
+    ``paper_sim``."""
     if name not in PRESETS:
         raise ValueError(f"unknown contacts preset {name!r}; known: {', '.join(PRESETS)}")
     return PRESETS[name]

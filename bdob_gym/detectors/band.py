@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.signal import lfilter_zi
 
 from bdob_gym.detectors.base import Detector, Recording
 from bdob_gym.detectors.dob import diagonal_inertia
@@ -61,13 +62,19 @@ class BandPassDetector(Detector):
 
     def _reset_state(self) -> None:
         n = self.robot.dof
-        self.low = np.zeros(n)  # low-pass output (order 1)
-        self.state = np.zeros((2, n))  # Butterworth state (order 2)
+        self.low = np.zeros(n)  # low-pass output
+        self.state: np.ndarray | None = None  # Butterworth state (order 2), set at the first step
         self.y = np.zeros(n)
 
-    def _init(self, t, q, dq, tau, terms: NominalTerms | None) -> None:
+    def _init(self, t, q, dq, tau, terms: NominalTerms | None) -> np.ndarray:
         self.increment.init(dq, terms)
         self._reset_state()
+        self.low = self.increment.steady(dq, tau, terms)  # the low-pass starts in steady state
+        return self.y
+
+    def _butterworth_state(self, low0: np.ndarray, dt: float) -> np.ndarray:
+        b, a = self.lowpass.coefficients(dt)
+        return lfilter_zi(b, a)[:, None] * low0[None, :]
 
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms) -> np.ndarray:
         x = self.increment.step(dt, dq, tau, terms) / dt
@@ -75,6 +82,8 @@ class BandPassDetector(Detector):
         if self.params.order == 1:
             self.low = self.lowpass.step(self.low, x, dt)
         else:
+            if self.state is None:
+                self.state = self._butterworth_state(low_prev, dt)
             self.low = self.lowpass.step(self.state, x, dt)
         self.y = self.highpass.step(self.y, self.low, low_prev, float(self.corner(dq)), dt)
         return self.y
@@ -82,12 +91,15 @@ class BandPassDetector(Detector):
     def _run(self, rec: Recording, terms: TermsBatch | None, start: int, stop: int) -> np.ndarray:
         n = self.robot.dof
         dt = float(rec.t[start + 1] - rec.t[start])
-        u = self.increment.run(rec.dq[start:stop], rec.tau[start:stop], slice_terms(terms, start, stop), dt)
+        segment = slice_terms(terms, start, stop)
+        u = self.increment.run(rec.dq[start:stop], rec.tau[start:stop], segment, dt)
+        first = None if terms is None else terms.at(start, rec.q[start], rec.dq[start])
+        low0 = self.increment.steady(rec.dq[start], rec.tau[start], first)
         if self.params.order == 1:
-            low = self.lowpass.run(u / dt, dt, np.zeros(n))
+            low = self.lowpass.run(u / dt, dt, low0)
         else:
-            low, _ = self.lowpass.run(u / dt, dt, np.zeros((2, n)))
+            low, _ = self.lowpass.run(u / dt, dt, self._butterworth_state(low0, dt))
         corner = np.broadcast_to(self.corner(rec.dq[start + 1 : stop]), (stop - start - 1,))
         out = np.zeros((stop - start, n))
-        out[1:] = self.highpass.run(low, np.zeros(n), np.zeros(n), corner, dt)
+        out[1:] = self.highpass.run(low, low0, np.zeros(n), corner, dt)
         return out

@@ -242,8 +242,14 @@ class Detector(ABC):
         return self.robot.dof
 
     @abstractmethod
-    def _init(self, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, terms: NominalTerms) -> None:
-        """Initialise the estimator's state at a first (or first valid) sample."""
+    def _init(
+        self, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, terms: NominalTerms
+    ) -> np.ndarray:
+        """Initialise the estimator's state at a first (or first valid) sample; return its signal there.
+
+        Filters start in steady state for the sample as if the arm had been in it for long (q'' = 0), as
+        ``scipy.signal.lfilter_zi`` does: a residual starts at its static value, a high-pass at zero. So a
+        detector armed on an arm at rest does not see the start itself as a step."""
 
     @abstractmethod
     def _step(
@@ -313,9 +319,8 @@ class Detector(ABC):
             if self._live:
                 signal = self._step(t, t - self._t_prev, q, dq, tau, tau_cmd, terms)
             else:
-                self._init(t, q, dq, tau, terms)
+                signal = self._init(t, q, dq, tau, terms)
                 self._live = True
-                signal = np.zeros(self.channels)
             if not math.isfinite(signal @ signal):
                 return self.fail("estimate is not finite (inputs out of the model's range)")
         except Exception as exc:  # fail safe: nothing escapes update
@@ -359,7 +364,16 @@ class Detector(ABC):
         level = np.full(T, 2, dtype=np.int8)
         for start, stop in _segments(valid):
             if stop - start == 1:
-                signal[start] = 0.0
+                self._t_prev, self._above, self._live = None, 0, False
+                k = start
+                signal[k] = self.advance(
+                    float(rec.t[k]),
+                    rec.q[k],
+                    rec.dq[k],
+                    rec.tau[k],
+                    None,
+                    None if terms is None else terms.at(k, rec.q[k], rec.dq[k]),
+                ).signal
             elif _uniform(rec.t[start:stop]):
                 signal[start:stop] = self._run(rec, terms, start, stop)
             else:  # the time step changes: replay this segment online, sample by sample

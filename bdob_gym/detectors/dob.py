@@ -68,9 +68,10 @@ class DOB(Detector):
         self.increment = Increment("dob", diagonal_inertia(self, self.params.inertia))
         self.d = np.zeros(n)
 
-    def _init(self, t, q, dq, tau, terms) -> None:
+    def _init(self, t, q, dq, tau, terms) -> np.ndarray:
         self.increment.init(dq, None)
-        self.d = np.zeros(self.robot.dof)
+        self.d = self.increment.steady(dq, tau, None)
+        return self.d
 
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms) -> np.ndarray:
         self.d = self.filter.step(self.d, self.increment.step(dt, dq, tau, None) / dt, dt)
@@ -79,6 +80,7 @@ class DOB(Detector):
     def _run(self, rec: Recording, terms: TermsBatch | None, start: int, stop: int) -> np.ndarray:
         dt = float(rec.t[start + 1] - rec.t[start])
         u = self.increment.run(rec.dq[start:stop], rec.tau[start:stop], None, dt)
-        out = np.zeros((stop - start, self.robot.dof))
-        out[1:] = self.filter.run(u / dt, dt, np.zeros(self.robot.dof))
+        out = np.empty((stop - start, self.robot.dof))
+        out[0] = self.increment.steady(rec.dq[start], rec.tau[start], None)
+        out[1:] = self.filter.run(u / dt, dt, out[0])
         return out

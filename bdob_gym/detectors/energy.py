@@ -52,10 +52,12 @@ class EnergyObserver(Detector):
         self.filter = LowPass1(np.array([float(self.params.gain)]), self.params.discretisation)
         self.r = np.zeros(1)
 
-    def _init(self, t, q, dq, tau, terms: NominalTerms) -> None:
+    def _init(self, t, q, dq, tau, terms: NominalTerms) -> np.ndarray:
         self.E, self.q = 0.5 * float(terms.p @ dq) + terms.potential, q
         self.g, self.dt_prev = [float(dq @ terms.friction)], None
-        self.r = np.zeros(1)
+        # steady state (q'' = 0): the power of the static residual, q'^T (C q' + G + tau_f - tau)
+        self.r = np.array([float(dq @ (terms.Cdq + terms.G + terms.friction - tau))])
+        return self.r
 
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms: NominalTerms) -> np.ndarray:
         E = 0.5 * float(terms.p @ dq) + terms.potential
@@ -75,6 +77,8 @@ class EnergyObserver(Detector):
         g = np.einsum("ti,ti->t", dq, terms.friction[start:stop])
         work = np.einsum("ti,ti->t", tau[1:], np.diff(q, axis=0)) - quadrature_run(g, dt)
         u = np.diff(E) - work
-        out = np.zeros((stop - start, 1))
-        out[1:] = self.filter.run((u / dt)[:, None], dt, np.zeros(1))
+        out = np.empty((stop - start, 1))
+        static = terms.Cdq[start] + terms.G[start] + terms.friction[start] - rec.tau[start]
+        out[0] = float(rec.dq[start] @ static)
+        out[1:] = self.filter.run((u / dt)[:, None], dt, out[0])
         return out

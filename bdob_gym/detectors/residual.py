@@ -58,6 +58,13 @@ class Increment:
         self._h: list[np.ndarray] = []
         self._dt: float | None = None
 
+    def steady(self, dq: np.ndarray, tau: np.ndarray, terms) -> np.ndarray:
+        """The static estimate at a sample (q'' = 0): C q' + G + tau_f - tau (momentum) or -tau (DOB), the
+        value the residual converges to if the arm stays in this state (rows, for a batch)."""
+        if self.base == "dob":
+            return -tau
+        return terms.Cdq + terms.G + terms.friction - tau
+
     def init(self, dq: np.ndarray, terms: NominalTerms | None) -> None:
         if self.base == "momentum":
             self._p, self._h = terms.p, [_h(terms)]

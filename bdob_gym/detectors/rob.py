@@ -52,9 +52,10 @@ class ROB(Detector):
         self.increment = Increment("momentum", np.zeros(self.robot.dof))
         self.r = np.zeros(self.robot.dof)
 
-    def _init(self, t, q, dq, tau, terms: NominalTerms) -> None:
+    def _init(self, t, q, dq, tau, terms: NominalTerms) -> np.ndarray:
         self.increment.init(dq, terms)
-        self.r = np.zeros(self.robot.dof)
+        self.r = self.increment.steady(dq, tau, terms)
+        return self.r
 
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms: NominalTerms) -> np.ndarray:
         u = self.increment.step(dt, dq, tau, terms)
@@ -63,7 +64,11 @@ class ROB(Detector):
 
     def _run(self, rec: Recording, terms: TermsBatch, start: int, stop: int) -> np.ndarray:
         dt = float(rec.t[start + 1] - rec.t[start])
-        u = self.increment.run(rec.dq[start:stop], rec.tau[start:stop], slice_terms(terms, start, stop), dt)
-        out = np.zeros((stop - start, self.robot.dof))
-        out[1:] = self.filter.run(u / dt, dt, np.zeros(self.robot.dof))
+        segment = slice_terms(terms, start, stop)
+        u = self.increment.run(rec.dq[start:stop], rec.tau[start:stop], segment, dt)
+        out = np.empty((stop - start, self.robot.dof))
+        out[0] = self.increment.steady(
+            rec.dq[start], rec.tau[start], terms.at(start, rec.q[start], rec.dq[start])
+        )
+        out[1:] = self.filter.run(u / dt, dt, out[0])
         return out

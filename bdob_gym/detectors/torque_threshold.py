@@ -42,8 +42,10 @@ class TorqueThreshold(Detector):
         self.filter = LowPass1(np.full(self.robot.dof, float(self.params.gain)), self.params.discretisation)
         self.y = np.zeros(self.robot.dof)
 
-    def _init(self, t, q, dq, tau, terms: NominalTerms) -> None:
-        self.dq, self.y = dq, np.zeros(self.robot.dof)
+    def _init(self, t, q, dq, tau, terms: NominalTerms) -> np.ndarray:
+        self.dq = dq
+        self.y = terms.Cdq + terms.G + terms.friction - tau  # steady state, q'' = 0
+        return self.y
 
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms: NominalTerms) -> np.ndarray:
         x = terms.M @ ((dq - self.dq) / dt) + terms.Cdq + terms.G + terms.friction - tau
@@ -56,6 +58,7 @@ class TorqueThreshold(Detector):
         sl = slice(start + 1, stop)
         ddq = np.diff(rec.dq[start:stop], axis=0) / dt
         x = np.einsum("tij,tj->ti", terms.M[sl], ddq) + terms.Cdq[sl] + terms.G[sl] + terms.friction[sl]
-        out = np.zeros((stop - start, self.robot.dof))
-        out[1:] = self.filter.run(x - rec.tau[sl], dt, np.zeros(self.robot.dof))
+        out = np.empty((stop - start, self.robot.dof))
+        out[0] = terms.Cdq[start] + terms.G[start] + terms.friction[start] - rec.tau[start]
+        out[1:] = self.filter.run(x - rec.tau[sl], dt, out[0])
         return out

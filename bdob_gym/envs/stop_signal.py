@@ -1,0 +1,280 @@
+"""Stop-signal environments: an arm does its task while a person touches or hits it; the agent decides,
+every control step, whether to stop the arm.
+
+This is what the benchmark runs. The agent is a collision detector (through `DetectorPolicy`) or a learned
+policy; it sees exactly what a detector sees.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from bdob_gym import contacts as contacts_mod
+from bdob_gym import model_error as model_error_mod
+from bdob_gym import sensors as sensors_mod
+from bdob_gym import tasks
+from bdob_gym.contacts import REGIONS, ContactDriver, ContactSpec
+from bdob_gym.model_error import ModelErrorSpec
+from bdob_gym.robots import catalogue
+from bdob_gym.robots.robot import Robot
+from bdob_gym.sensors import SensorSpec
+from bdob_gym.simulation import ArmSimulation, Sample
+
+DEFAULT_STEPS = 8000
+
+
+def split_observation(obs: np.ndarray, dof: int) -> dict[str, Any]:
+    """The named parts of a stop-signal observation: ``q``, ``dq``, ``tau``, ``tau_cmd`` (n each), ``dt``."""
+    n = dof
+    return {
+        "q": obs[:n],
+        "dq": obs[n : 2 * n],
+        "tau": obs[2 * n : 3 * n],
+        "tau_cmd": obs[3 * n : 4 * n],
+        "dt": float(obs[4 * n]),
+    }
+
+
+class StopSignalEnv(gym.Env):
+    """A simulated arm with a wrong nominal model, imperfect sensors and random human-like contacts.
+
+    ## Description
+    The true plant (MuJoCo, with the model error) follows its task under a controller that knows only the
+    nominal model (computed torque), at ``control_dt`` (1 ms) with physics at ``physics_dt`` (0.1 ms). A
+    person's body parts touch the arm at random (`bdob_gym.contacts`): transient impacts, quasi-static
+    pushes and clamps (collisions) and guiding contacts (interaction). The agent stops the arm.
+
+    ## Observation
+    ``Box(4n + 1)``, float64, what a joint-torque-sensing controller has at the step: ``[q (rad), q' (rad/s),
+    tau (N m, measured, acting over the last step), tau_cmd (N m, commanded for the last step), dt (s)]``
+    (`split_observation` names them). Sensor faults may put NaN in it (sensors preset ``faulty``).
+
+    ## Action
+    ``Discrete(2)``: 0 continue, 1 stop. A stop latches: the arm brakes to standstill within ``stop_time_s``
+    under its torque limits and holds.
+
+    ## Reward
+    ``r = progress - w_force * force_excess - w_false_stop * false_stop``: ``progress`` is the task time
+    advanced in the step in seconds (``dt`` while the arm works, 0 once stopped); ``force_excess`` is the
+    peak contact force of the step above the body region's ISO/TS 15066 limit, relative to that limit
+    (transient limit for an impact, quasi-static otherwise); ``false_stop`` is 1 at the step in which a
+    stop starts without a collision in contact or within the last ``false_stop_window_s``.
+
+    ## Costs (``info``)
+    ``cost`` = ``cost_force_excess`` + ``cost_false_stop`` (the same terms, unweighted), and
+    ``cost_interaction_stop`` (1 when a stop starts during an intended guiding contact).
+
+    ## Labels (``info``, ground truth for scoring only)
+    ``contact`` (a body part touches), ``collision`` (a collision type touches), ``interaction`` (a guiding
+    contact touches), ``contact_kind``, ``body_region``, ``link``, ``contact_force`` (3, N, world frame, end
+    of step), ``contact_force_peak`` (N, over the physics substeps of the step), ``force_limit`` (N),
+    ``tau_ext`` (n, N m), ``contact_onset`` (s, first touch of the current contact, None if none),
+    ``stopped``, ``stop_time`` (s, None before a stop), ``sensor_faults`` (kinds active), ``t`` (s).
+
+    ## Episode end
+    Terminated once the arm has been stopped for ``hold_after_stop_s``; truncated by the time limit
+    (``max_episode_steps`` of the registration, or of ``gymnasium.make``).
+
+    ## Arguments
+    ``robot`` (catalogue name or `Robot`), ``task`` (``hold``, ``paper_cycle``, ``pick_place``), ``speed``
+    (``slow``, ``normal``, ``fast``), ``model_error`` (preset or `ModelErrorSpec`), ``sensors`` (preset or
+    `SensorSpec`), ``contacts`` (preset, `ContactSpec`, a rate in contacts per second, or ``"off"``),
+    ``control_dt``, ``physics_dt``, ``stop_time_s``, ``hold_after_stop_s``, ``w_force``, ``w_false_stop``,
+    ``false_stop_window_s``, ``render_mode`` (``"rgb_array"``), ``render_size``.
+
+    ## Version history
+    * v0: initial release.
+    """
+
+    metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(
+        self,
+        robot: Robot | str = "keti7",
+        *,
+        task: str = "paper_cycle",
+        speed: str = "normal",
+        model_error: ModelErrorSpec | str = "paper",
+        sensors: SensorSpec | str = "realistic",
+        contacts: ContactSpec | str | float = "mixed",
+        control_dt: float = 1e-3,
+        physics_dt: float = 1e-4,
+        stop_time_s: float = 0.2,
+        hold_after_stop_s: float = 0.5,
+        w_force: float = 1.0,
+        w_false_stop: float = 1.0,
+        false_stop_window_s: float = 0.1,
+        default_steps: int = DEFAULT_STEPS,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (320, 240),
+    ) -> None:
+        self.robot = catalogue.make(robot) if isinstance(robot, str) else robot
+        if task not in tasks.TASKS:
+            raise ValueError(f"unknown task {task!r}; known: {', '.join(tasks.TASKS)}")
+        tasks.speed_share(speed)
+        self.task, self.speed = task, speed
+        self.contact_spec = self._contact_spec(contacts)
+        for name, value in (
+            ("hold_after_stop_s", hold_after_stop_s),
+            ("w_force", w_force),
+            ("w_false_stop", w_false_stop),
+            ("false_stop_window_s", false_stop_window_s),
+        ):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+        if not isinstance(default_steps, int) or default_steps < 1:
+            raise ValueError(f"default_steps must be a positive integer, got {default_steps!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.hold_after_stop_s, self.w_force, self.w_false_stop = hold_after_stop_s, w_force, w_false_stop
+        self.false_stop_window_s, self.default_steps = false_stop_window_s, default_steps
+        self.render_mode, self.render_size = render_mode, tuple(render_size)
+        self.sim = ArmSimulation(
+            self.robot,
+            model_error=model_error_mod.preset(model_error) if isinstance(model_error, str) else model_error,
+            sensors=sensors_mod.preset(sensors) if isinstance(sensors, str) else sensors,
+            trajectory=self._trajectory(np.random.default_rng(0)),
+            control_dt=control_dt,
+            physics_dt=physics_dt,
+            stop_time_s=stop_time_s,
+        )
+        self.driver = ContactDriver(self.sim.plant)
+        n = self.robot.dof
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(4 * n + 1,), dtype=np.float64)
+        self.action_space = spaces.Discrete(2)
+        self._renderer = None
+        self._sample: Sample | None = None
+
+    @staticmethod
+    def _contact_spec(contacts: ContactSpec | str | float) -> ContactSpec:
+        if isinstance(contacts, ContactSpec):
+            return contacts
+        if isinstance(contacts, str):
+            return contacts_mod.preset(contacts)
+        if isinstance(contacts, (int, float)) and not isinstance(contacts, bool):
+            if not (math.isfinite(contacts) and contacts >= 0):
+                raise ValueError(f"contacts rate must be a non-negative number per second, got {contacts!r}")
+            return ContactSpec(rate_per_s=float(contacts))
+        raise ValueError(f"contacts must be a preset name, a ContactSpec or a rate, got {contacts!r}")
+
+    def _trajectory(self, rng: np.random.Generator):
+        if self.task == "hold":
+            return tasks.hold(self.robot)
+        if self.task == "paper_cycle":
+            return tasks.paper_cycle(self.robot, self.speed)
+        return tasks.pick_place(self.robot, rng, self.speed)
+
+    @property
+    def horizon_steps(self) -> int:
+        spec = getattr(self, "spec", None)
+        return spec.max_episode_steps if spec is not None and spec.max_episode_steps else self.default_steps
+
+    # -- Gymnasium API ---------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        task_rng, contact_rng = self.np_random.spawn(2)
+        sim_seed = int(self.np_random.integers(2**63))
+        horizon_s = self.horizon_steps * self.sim.control_dt
+        self.sim.horizon_s = horizon_s
+        self._sample = self.sim.reset(sim_seed, trajectory=self._trajectory(task_rng))
+        events = self.contact_spec.schedule(contact_rng, horizon_s, self.driver.links)
+        self.driver.start(events)
+        self._last_collision_t = -math.inf
+        self._stop_time: float | None = None
+        self.events = events
+        return self._observation(self._sample), self._info(self._sample, 0.0, 0.0, 0.0)
+
+    def step(self, action):
+        if self._sample is None:
+            raise RuntimeError("call reset() before step()")
+        if np.ndim(action) != 0 or int(action) not in (0, 1) or int(action) != action:
+            raise ValueError(f"action must be 0 (continue) or 1 (stop), got {action!r}")
+        stop = bool(int(action)) or self.sim.controller.stopped
+        starting_stop = stop and not self.sim.controller.stopped
+        t = self._sample.signals.t
+        self.driver.before_step(t)
+        sample = self.sim.step(stop=stop)
+        self.driver.after_step(sample.signals.t)
+        self._sample = sample
+        contact = self.driver.active
+        touching = self.sim.plant.peak_contact_force > 0
+        if touching and contact is not None and contact.event.is_collision:
+            self._last_collision_t = sample.signals.t
+        false_stop = 0.0
+        interaction_stop = 0.0
+        if starting_stop:
+            self._stop_time = t
+            if t - self._last_collision_t > self.false_stop_window_s:
+                false_stop = 1.0
+            if touching and contact is not None and not contact.event.is_collision:
+                interaction_stop = 1.0
+        limit = self._force_limit(contact)
+        excess = max(0.0, self.sim.plant.peak_contact_force - limit) / limit if touching and limit else 0.0
+        progress = 0.0 if stop else self.sim.control_dt
+        reward = progress - self.w_force * excess - self.w_false_stop * false_stop
+        terminated = stop and sample.signals.t - self._stop_time >= self.hold_after_stop_s
+        info = self._info(sample, excess, false_stop, interaction_stop)
+        return self._observation(sample), float(reward), bool(terminated), False, info
+
+    @staticmethod
+    def _force_limit(contact) -> float:
+        if contact is None:
+            return 0.0
+        region = REGIONS[contact.event.region]
+        return region.limit(transient=contact.event.kind == "transient")
+
+    def _observation(self, sample: Sample) -> np.ndarray:
+        s = sample.signals
+        return np.concatenate([s.q, s.dq, s.tau, s.tau_cmd, [s.dt]])
+
+    def _info(self, sample: Sample, excess: float, false_stop: float, interaction_stop: float) -> dict:
+        contact = self.driver.active
+        plant = self.sim.plant
+        touching = plant.peak_contact_force > 0
+        event = contact.event if contact is not None else None
+        return {
+            "t": sample.signals.t,
+            "cost": excess + false_stop,
+            "cost_force_excess": excess,
+            "cost_false_stop": false_stop,
+            "cost_interaction_stop": interaction_stop,
+            "contact": touching,
+            "collision": touching and event is not None and event.is_collision,
+            "interaction": touching and event is not None and not event.is_collision,
+            "contact_kind": event.kind if event is not None else "",
+            "body_region": event.region if event is not None else "",
+            "link": event.link if event is not None else "",
+            "contact_force": plant.contact_force() if touching else np.zeros(3),
+            "contact_force_peak": plant.peak_contact_force,
+            "force_limit": self._force_limit(contact),
+            "contact_onset": contact.touched_at if contact is not None else None,
+            "tau_ext": sample.truth.tau_ext,
+            "stopped": sample.truth.stopped,
+            "stop_time": self._stop_time,
+            "sensor_faults": tuple(f.kind for f in sample.truth.faults),
+        }
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        import mujoco
+
+        if self._renderer is None:
+            width, height = self.render_size
+            self._renderer = mujoco.Renderer(self.sim.plant.model, height=height, width=width)
+            self._camera = mujoco.MjvCamera()
+            self._camera.lookat[:] = [0.0, 0.0, 0.4]
+            self._camera.distance, self._camera.azimuth, self._camera.elevation = 2.0, 135.0, -20.0
+        self._renderer.update_scene(self.sim.plant.data, camera=self._camera)
+        return self._renderer.render()
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        super().close()

@@ -1,0 +1,47 @@
+"""Environment ids, registered with Gymnasium on ``import bdob_gym`` (no heavy imports here)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+STOP_SIGNAL = "bdob_gym.envs.stop_signal:StopSignalEnv"
+
+ENVIRONMENTS: dict[str, dict] = {
+    # The paper's simulation (section 4.1): planar2 holding home, a 5 kg payload the model lacks, a contact on
+    # a random point of link 1 at 1.005 s.
+    "bdob_gym/Planar2Hold-v0": dict(
+        entry_point=STOP_SIGNAL,
+        max_episode_steps=2000,
+        kwargs=dict(
+            robot="planar2", task="hold", model_error="paper_sim", sensors="ideal", contacts="paper_sim"
+        ),
+    ),
+    # The paper's experiment (section 4.2): keti7 on its cycle, ~30 % mass and inertia error, torque offsets.
+    "bdob_gym/Keti7Cycle-v0": dict(
+        entry_point=STOP_SIGNAL,
+        max_episode_steps=8000,
+        kwargs=dict(
+            robot="keti7", task="paper_cycle", model_error="paper", sensors="realistic", contacts="transient"
+        ),
+    ),
+}
+for _name, _robot in (
+    ("Panda", "panda"),
+    ("Iiwa", "iiwa"),
+    ("UR5e", "ur5e"),
+    ("Kinova3", "kinova3"),
+    ("Jaco", "jaco"),
+):
+    ENVIRONMENTS[f"bdob_gym/{_name}PickPlace-v0"] = dict(
+        entry_point=STOP_SIGNAL,
+        max_episode_steps=10000,
+        kwargs=dict(
+            robot=_robot, task="pick_place", model_error="moderate", sensors="realistic", contacts="mixed"
+        ),
+    )
+
+
+def register_all() -> None:
+    for env_id, spec in ENVIRONMENTS.items():
+        if env_id not in gym.registry:
+            gym.register(id=env_id, **spec)
