@@ -208,6 +208,14 @@ class Controller:
         self._integral *= (self.gains.omega_n / self.gains.stop_omega_n) ** 3
         return self.reference
 
+    def resume(self, trajectory: Trajectory) -> None:
+        """End a stop: follow ``trajectory`` (which should start where the arm holds) with the task gains;
+        the integral is rescaled back so that its torque stays continuous."""
+        if self.stopped_at is not None:
+            self._integral *= (self.gains.stop_omega_n / self.gains.omega_n) ** 3
+        self.task = self.reference = trajectory
+        self.stopped_at = None
+
     def torque(self, t: float, terms: NominalTerms) -> np.ndarray:
         """Commanded joint torque (N m, clipped to the torque limits) at time ``t``."""
         q_ref, dq_ref, ddq_ref = self.reference.sample(t)

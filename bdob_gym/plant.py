@@ -21,7 +21,7 @@ import mujoco
 import numpy as np
 
 from bdob_gym.model_error import CatalogueValues, ModelError
-from bdob_gym.nominal import coulomb_friction
+from bdob_gym.nominal import COULOMB_VELOCITY, coulomb_friction
 from bdob_gym.robots.scene import Scene
 
 _CONTACT_TYPES = (
@@ -53,8 +53,29 @@ class Plant:
         self._efc = np.zeros(0)
         self._qfrc = np.zeros(self.model.nv)
         self._wrench = np.zeros(6)
+        self._buffer = np.zeros(len(self._dofs))
         self._slot_geoms = {slot.geom_id for slot in scene.slots}
         self.peak_contact_force = 0.0
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Views of the robot's entries (contiguous in every catalogue scene) for the substep loop."""
+        dofs = self._dofs
+        if not np.array_equal(dofs, np.arange(dofs[0], dofs[0] + len(dofs))):
+            raise ValueError("robot joints must occupy contiguous dof addresses")
+        span = slice(int(dofs[0]), int(dofs[0]) + len(dofs))
+        self._qvel, self._qacc = self.data.qvel[span], self.data.qacc[span]
+        self._applied = self.data.qfrc_applied[span]
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        for name in ("_qvel", "_qacc", "_applied"):
+            del state[name]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     @property
     def timestep(self) -> float:
@@ -102,18 +123,26 @@ class Plant:
         """
         tau = np.clip(tau_cmd, -self.robot.tau_max, self.robot.tau_max)
         self.tau_J[:] = tau
-        data, dofs = self.data, self._dofs
+        data, model = self.data, self.model
         data.ctrl[self.scene.actuator_ids] = tau
-        h = self.model.opt.timestep
+        half_h = 0.5 * model.opt.timestep
         self.peak_contact_force = 0.0
+        qvel, qacc, applied, buffer = self._qvel, self._qacc, self._applied, self._buffer
+        coulomb = -self.coulomb
+        frictionless = not np.any(coulomb)
+        if frictionless:
+            applied[:] = 0.0
         for _ in range(n_substeps):
-            # Coulomb friction at the substep's midpoint speed (predicted with the last acceleration), so
-            # that holding it over the substep errs by O(h^2), not O(h). Right after a reset the last
-            # acceleration is that of the unactuated arm, so the first substep uses the current speed.
-            v_mid = data.qvel[dofs] + (0.0 if self._fresh else 0.5 * h) * data.qacc[dofs]
+            if not frictionless:
+                # Coulomb friction at the substep's midpoint speed (predicted with the last acceleration),
+                # so that holding it over the substep errs by O(h^2), not O(h). Right after a reset the last
+                # acceleration is that of the unactuated arm, so the first substep uses the current speed.
+                np.multiply(qacc, 0.0 if self._fresh else half_h / COULOMB_VELOCITY, out=buffer)
+                buffer += qvel / COULOMB_VELOCITY
+                np.tanh(buffer, out=buffer)
+                np.multiply(coulomb, buffer, out=applied)
             self._fresh = False
-            data.qfrc_applied[dofs] = -coulomb_friction(self.coulomb, v_mid)
-            mujoco.mj_step(self.model, data)
+            mujoco.mj_step(model, data)
             if data.ncon:
                 self.peak_contact_force = max(
                     self.peak_contact_force, float(np.linalg.norm(self.contact_force()))

@@ -41,6 +41,15 @@ for _name, _robot in (
     )
 
 
+REACH = "bdob_gym.envs.reach:ReachEnv"
+ENVIRONMENTS["bdob_gym/PandaReach-v0"] = dict(
+    entry_point=REACH, max_episode_steps=200, kwargs=dict(robot="panda")
+)
+ENVIRONMENTS["bdob_gym/Keti7Reach-v0"] = dict(
+    entry_point=REACH, max_episode_steps=200, kwargs=dict(robot="keti7", model_error="paper")
+)
+
+
 def register_all() -> None:
     for env_id, spec in ENVIRONMENTS.items():
         if env_id not in gym.registry:

@@ -170,3 +170,31 @@ def test_renders_a_frame_headless():
     frame = env.render()
     env.close()
     assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8 and frame.std() > 1.0
+
+
+@pytest.mark.parametrize("env_id", ["bdob_gym/PandaReach-v0", "bdob_gym/Keti7Reach-v0"])
+def test_reach_environments_pass_the_checkers(env_id):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make(env_id)
+    check_env(env.unwrapped, skip_render_check=True)
+    sb3_check_env(env.unwrapped, warn=True)
+
+
+def test_safety_stop_overrides_the_policy_while_the_stop_holds():
+    from bdob_gym.envs import SafetyStop
+
+    base = gym.make("bdob_gym/PandaReach-v0", contacts="off", model_error="exact", sensors="ideal")
+    # a hair-trigger detector: the first motion stops the arm
+    rule = detectors.StopRule(thresholds=np.full(7, 1e-3))
+    env = SafetyStop(base, detectors.make("torque_threshold", "panda", stop=rule), hold_s=0.3)
+    env.reset(seed=0)
+    push = np.ones(7)
+    _, _, _, _, info = env.step(push)
+    assert info["stops"] >= 1 and info["false_stops"] >= 1 and info["cost"] >= 1
+    q_held = env.unwrapped.sim.plant.q
+    _, _, _, _, info = env.step(push)  # 20 ms later: still inside the 0.3 s hold
+    assert info["action_overridden"]
+    assert np.max(np.abs(env.unwrapped.sim.plant.q - q_held)) < 0.01  # full-speed command, yet held
+    with pytest.raises(ValueError, match="SafetyStop wraps a ReachEnv"):
+        SafetyStop(gym.make("bdob_gym/Planar2Hold-v0"), detectors.make("rob", "planar2"))

@@ -1,0 +1,67 @@
+"""Environment cost against the raw physics, measured side by side in one run.
+
+    python scripts/bench_envs.py [--steps 3000]
+
+For keti7 and panda (stop-signal environment, 1 ms control, 0.1 ms physics, contacts on):
+- env.step against the same number of raw ``mj_step`` calls on the same compiled model (10 per step);
+- env.reset time.
+Medians of 3 repetitions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import gymnasium as gym
+import mujoco
+
+import bdob_gym  # noqa: F401  (registers the environments)
+from bdob_gym.envs import StopSignalEnv
+
+
+def median(fn, repeats: int = 3) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--steps", type=int, default=3000)
+    args = parser.parse_args()
+    for robot, task in (("keti7", "paper_cycle"), ("panda", "pick_place")):
+        env = StopSignalEnv(robot, task=task, contacts=2.0, default_steps=args.steps + 10)
+        env.reset(seed=0)
+
+        def run_env(env=env):
+            env.reset(seed=0)
+            for _ in range(args.steps):
+                env.step(0)
+
+        model = env.sim.plant.model
+        data = mujoco.MjData(model)
+
+        def run_raw(model=model, data=data, substeps=env.sim.n_substeps):
+            for _ in range(args.steps * substeps):
+                mujoco.mj_step(model, data)
+
+        t_env = median(run_env) / args.steps
+        t_raw = median(run_raw) / args.steps
+        t_reset = median(lambda env=env: [env.reset(seed=s) for s in range(20)]) / 20
+        contacts = len(env.events)
+        print(
+            f"{robot:6s} env.step {t_env * 1e6:6.0f} us   raw physics {t_raw * 1e6:6.0f} us   "
+            f"ratio {t_env / t_raw:.2f}   reset {t_reset * 1e3:.1f} ms   ({contacts} contacts scheduled)"
+        )
+        gym.logger.min_level = 40
+
+
+if __name__ == "__main__":
+    main()
