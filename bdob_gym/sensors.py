@@ -167,12 +167,18 @@ class Sensors:
         self._stuck: dict[int, float] = {}
         self._q_prev: np.ndarray | None = None
 
-    def reset(self, rng: np.random.Generator, horizon_s: float) -> tuple[Fault, ...]:
-        """Draw this episode's offsets, gains and fault schedule over ``horizon_s`` seconds."""
+    def reset(
+        self, rng: np.random.Generator, horizon_s: float, instance_rng: np.random.Generator | None = None
+    ) -> tuple[Fault, ...]:
+        """Draw this episode's offsets, gains and fault schedule over ``horizon_s`` seconds.
+
+        Offsets and gains belong to the sensor itself: drawn from ``instance_rng`` when given (the same
+        physical robot in several episodes), else from ``rng``; noise and faults always from ``rng``."""
         s, n = self.spec, self.dof
         self._rng = rng
-        self.offset = rng.uniform(-s.torque_offset_nm, s.torque_offset_nm, n)
-        self.gain = 1.0 + rng.uniform(-s.torque_gain_error, s.torque_gain_error, n)
+        own = rng if instance_rng is None else instance_rng
+        self.offset = own.uniform(-s.torque_offset_nm, s.torque_offset_nm, n)
+        self.gain = 1.0 + own.uniform(-s.torque_gain_error, s.torque_gain_error, n)
         self.faults = self._schedule(rng, horizon_s)
         self._last, self._stuck, self._q_prev = {}, {}, None
         return self.faults

@@ -142,12 +142,18 @@ class ArmSimulation:
         *,
         model_error: ModelError | None = None,
         trajectory: Trajectory | None = None,
+        plant_seed: int | None = None,
     ) -> Sample:
         """Draw the true plant and the sensors from ``seed`` and return the first sample (t = 0).
 
-        ``trajectory`` replaces the task reference from this episode on."""
+        ``plant_seed``, if given, draws the robot itself (model error, sensor offsets and gains) instead,
+        so that episodes with different ``seed`` run on the same physical robot (calibrate on some, test
+        on others). ``trajectory`` replaces the task reference from this episode on."""
         self.rng = np.random.default_rng(seed)
         error_rng, sensor_rng = self.rng.spawn(2)
+        instance_rng = None
+        if plant_seed is not None:
+            error_rng, instance_rng = np.random.default_rng(plant_seed).spawn(2)
         if trajectory is not None:
             self.controller.task = trajectory
         self.model_error = model_error or self.error_spec.sample(self.scene, error_rng)
@@ -160,7 +166,7 @@ class ArmSimulation:
         tau0 = self.plant.inverse_dynamics(q0, dq0, ddq0)
         self.plant.tau_J[:] = tau0
         self.controller.settle(self.nominal.terms(q0, dq0), ddq0, tau0)
-        self.sensors.reset(sensor_rng, self.horizon_s)
+        self.sensors.reset(sensor_rng, self.horizon_s, instance_rng)
         self.step_index = 0
         self._finite = {}
         self._sample = self._read(tau_cmd=tau0.copy())

@@ -76,6 +76,10 @@ class StopSignalEnv(gym.Env):
     ``tau_ext`` (n, N m), ``contact_onset`` (s, first touch of the current contact, None if none),
     ``stopped``, ``stop_time`` (s, None before a stop), ``sensor_faults`` (kinds active), ``t`` (s).
 
+    ## Reset options
+    ``options={"plant_seed": k}`` draws the robot itself (model error, sensor offsets) from ``k`` instead of
+    the episode seed: several episodes on the same physical robot, as calibration needs.
+
     ## Episode end
     Terminated once the arm has been stopped for ``hold_after_stop_s``; truncated by the time limit
     (``max_episode_steps`` of the registration, or of ``gymnasium.make``).
@@ -120,13 +124,16 @@ class StopSignalEnv(gym.Env):
         self.task, self.speed = task, speed
         self.contact_spec = self._contact_spec(contacts)
         for name, value in (
-            ("hold_after_stop_s", hold_after_stop_s),
             ("w_force", w_force),
             ("w_false_stop", w_false_stop),
             ("false_stop_window_s", false_stop_window_s),
         ):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+        if not (isinstance(hold_after_stop_s, (int, float)) and hold_after_stop_s >= 0):  # inf: never
+            raise ValueError(
+                f"hold_after_stop_s must be a non-negative number (inf: never), got {hold_after_stop_s!r}"
+            )
         if not isinstance(default_steps, int) or default_steps < 1:
             raise ValueError(f"default_steps must be a positive integer, got {default_steps!r}")
         if render_mode not in (None, "rgb_array"):
@@ -181,7 +188,8 @@ class StopSignalEnv(gym.Env):
         sim_seed = int(self.np_random.integers(2**63))
         horizon_s = self.horizon_steps * self.sim.control_dt
         self.sim.horizon_s = horizon_s
-        self._sample = self.sim.reset(sim_seed, trajectory=self._trajectory(task_rng))
+        plant_seed = (options or {}).get("plant_seed")
+        self._sample = self.sim.reset(sim_seed, trajectory=self._trajectory(task_rng), plant_seed=plant_seed)
         events = self.contact_spec.schedule(contact_rng, horizon_s, self.driver.links)
         self.driver.start(events)
         self._last_collision_t = -math.inf

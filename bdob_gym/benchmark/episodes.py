@@ -1,0 +1,123 @@
+"""Running one benchmark scenario: recorded once open-loop (nobody stops the arm), or closed-loop with a
+detector stopping it. Both go through `StopSignalEnv`, so the benchmark scores what the environments
+simulate."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from bdob_gym.benchmark.suites import Scenario
+from bdob_gym.contacts import REGIONS, ContactSpec
+from bdob_gym.contacts import preset as contact_preset
+from bdob_gym.detectors.base import Detector, Recording
+from bdob_gym.envs.policy import DetectorPolicy
+from bdob_gym.envs.stop_signal import StopSignalEnv
+
+BENCH_CONTACT_RATE = 1.0
+"""Contacts per second of free time in benchmark episodes (presets with a fixed schedule keep theirs)."""
+
+
+def contact_spec(name: str) -> ContactSpec:
+    spec = contact_preset(name)
+    if spec.onsets is None and spec.rate_per_s > 0:
+        spec = dataclasses.replace(spec, rate_per_s=BENCH_CONTACT_RATE, separation_s=0.8)
+    return spec
+
+
+def make_env(scenario: Scenario) -> StopSignalEnv:
+    return StopSignalEnv(
+        scenario.robot,
+        task=scenario.task,
+        speed=scenario.speed,
+        model_error=scenario.model_error,
+        sensors=scenario.sensors,
+        contacts=contact_spec(scenario.contacts),
+        default_steps=round(scenario.duration_s / 1e-3),
+        hold_after_stop_s=math.inf,  # a stopped arm stays in the episode: later contacts still count
+    )
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One contact as it happened: ``onset``/``end`` (s, first and last touch), ``peak_force`` (N)."""
+
+    kind: str
+    region: str
+    link: str
+    onset: float
+    end: float
+    peak_force: float
+    limit: float
+    collision: bool
+
+
+@dataclass(frozen=True)
+class Episode:
+    """An episode's signals (what detectors see) and its ground truth (for scoring only)."""
+
+    recording: Recording
+    contacts: tuple[Contact, ...]
+    sensor_fault: np.ndarray  # (T,) bool: a sensor fault acts at the sample
+    stop_time: float | None
+
+
+def run(scenario: Scenario, policy: DetectorPolicy | None = None) -> Episode:
+    """Run ``scenario``; with ``policy`` its detector stops the arm (closed loop)."""
+    env = make_env(scenario)
+    obs, info = env.reset(seed=scenario.seed, options={"plant_seed": scenario.plant_seed})
+    steps = env.default_steps
+    n = env.robot.dof
+    t = np.empty(steps + 1)
+    q, dq, tau, tau_cmd = (np.empty((steps + 1, n)) for _ in range(4))
+    fault = np.zeros(steps + 1, dtype=bool)
+    touching: dict[int, list] = {}
+    action = policy.reset(obs) if policy is not None else 0
+
+    def store(k: int, obs: np.ndarray, info: dict) -> None:
+        t[k] = info["t"]
+        q[k], dq[k], tau[k], tau_cmd[k] = obs[:n], obs[n : 2 * n], obs[2 * n : 3 * n], obs[3 * n : 4 * n]
+        fault[k] = bool(info["sensor_faults"])
+
+    store(0, obs, info)
+    for k in range(1, steps + 1):
+        obs, _, _, _, info = env.step(action)
+        store(k, obs, info)
+        if info["contact"]:
+            active = env.driver.active
+            key = id(active)
+            entry = touching.setdefault(key, [active, info["t"], info["t"], 0.0])
+            entry[2] = info["t"]
+            entry[3] = max(entry[3], info["contact_force_peak"])
+        if policy is not None:
+            action = policy(obs)
+    contacts = []
+    for active, onset, end, peak in sorted(touching.values(), key=lambda e: e[1]):
+        event = active.event
+        contacts.append(
+            Contact(
+                kind=event.kind,
+                region=event.region,
+                link=event.link,
+                onset=float(onset),
+                end=float(end),
+                peak_force=float(peak),
+                limit=REGIONS[event.region].limit(transient=event.kind == "transient"),
+                collision=event.is_collision,
+            )
+        )
+    env.close()
+    return Episode(
+        recording=Recording(t=t, q=q, dq=dq, tau=tau, tau_cmd=tau_cmd),
+        contacts=tuple(contacts),
+        sensor_fault=fault,
+        stop_time=env._stop_time,
+    )
+
+
+def closed_loop(scenario: Scenario, detector: Detector) -> Episode:
+    """The scenario with ``detector`` stopping the arm on its first alarm."""
+    return run(scenario, DetectorPolicy(detector))

@@ -1,0 +1,138 @@
+"""PNG plots of a benchmark run: ROC curves, delay distributions, false alarms against delay, and a sample
+collision per detector (signal, threshold, contact onset, alarm; like the paper's Fig. 5)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from bdob_gym import detectors
+from bdob_gym.benchmark import episodes
+from bdob_gym.benchmark.suites import Scenario
+from bdob_gym.detectors.base import StopRule
+from bdob_gym.nominal import NominalModel
+from bdob_gym.robots import catalogue
+
+
+def _save(fig, path: Path) -> None:
+    fig.tight_layout()
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def roc(out: Path, table: list[dict]) -> None:
+    fig, ax = plt.subplots(figsize=(5, 4))
+    for row in table:
+        points = sorted((p["false_positive_rate"], p["detection_rate"]) for p in row["roc"])
+        xs, ys = zip(*[(0.0, 0.0), *points, (1.0, 1.0)], strict=True)
+        ax.plot(xs, ys, marker="o", ms=3, label=f"{row['detector']} (AUC {row['roc_auc']:.2f})")
+    ax.set(
+        xlabel="false-positive rate (1 s collision-free windows)",
+        ylabel="detection rate",
+        title="ROC over threshold scale 0.5x-4x",
+        xlim=(0, 1),
+        ylim=(0, 1.02),
+    )
+    ax.legend(fontsize=7)
+    _save(fig, out / "roc.png")
+
+
+def delays(out: Path, rows: list[dict], table: list[dict]) -> None:
+    names = [row["detector"] for row in table]
+    data = [
+        [
+            c["delay_ms"]
+            for r in rows
+            if r["detector"] == n and r["status"] == "ok"
+            for c in r["collisions"]
+            if c["detected"]
+        ]
+        for n in names
+    ]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.boxplot([d if d else [np.nan] for d in data], tick_labels=names, showfliers=True)
+    ax.set(
+        ylabel="detection delay from contact onset (ms)", title="Delay distributions (detected collisions)"
+    )
+    ax.tick_params(axis="x", rotation=20)
+    _save(fig, out / "delays.png")
+
+
+def false_alarms_vs_delay(out: Path, table: list[dict]) -> None:
+    fig, ax = plt.subplots(figsize=(5, 4))
+    for row in table:
+        x, y = row["delay_ms_median"], row["false_alarms_per_hour"]
+        if x is None or y is None or not (math.isfinite(x) and math.isfinite(y)):
+            continue
+        ax.scatter(x, y + 1e-3)
+        ax.annotate(row["detector"], (x, y + 1e-3), fontsize=8)
+    ax.set(
+        xlabel="median delay (ms)",
+        ylabel="false alarms per hour",
+        yscale="symlog",
+        title="False alarms against delay",
+    )
+    _save(fig, out / "false_alarms_vs_delay.png")
+
+
+def sample_collision(out: Path, rows: list[dict]) -> None:
+    """Re-simulate the first scenario that had a collision and plot every detector around its onset."""
+    candidates = sorted((r for r in rows if r["status"] == "ok" and r["collisions"]), key=lambda r: r["key"])
+    if not candidates:
+        return
+    scenario = Scenario(**candidates[0]["scenario"])
+    recorded = episodes.run(scenario)
+    collision = next(c for c in recorded.contacts if c.collision)
+    robot = catalogue.make(scenario.robot)
+    nominal = NominalModel(robot)
+    terms = nominal.terms_batch(recorded.recording.q, recorded.recording.dq)
+    thresholds = {
+        r["detector"]: r["thresholds"]
+        for r in rows
+        if r["key"] == candidates[0]["key"] and r["status"] == "ok"
+    }
+    t = recorded.recording.t
+    view = (t > collision.onset - 0.3) & (t < collision.onset + 0.3)
+    fig, axes = plt.subplots(
+        len(thresholds), 1, figsize=(7, 1.9 * len(thresholds)), sharex=True, squeeze=False
+    )
+    for ax, (name, th) in zip(axes[:, 0], sorted(thresholds.items()), strict=True):
+        det = detectors.make(name, robot, nominal=nominal, stop=StopRule(thresholds=np.array(th)))
+        result = det.evaluate(recorded.recording, terms)
+        ratio = np.abs(result.signal[view]) / np.array(th)
+        joint = int(np.nanargmax(np.nanmax(ratio, axis=0)))
+        ax.plot(t[view], result.signal[view, joint], lw=1, label=f"{name}, joint {joint + 1}")
+        ax.axhline(th[joint], color="k", ls=":", lw=0.8)
+        ax.axhline(-th[joint], color="k", ls=":", lw=0.8, label="threshold")
+        ax.axvline(collision.onset, color="r", lw=0.8, label="contact onset")
+        alarm = np.flatnonzero(result.alarm & (t >= collision.onset))
+        if len(alarm):
+            ax.axvline(
+                t[alarm[0]],
+                color="g",
+                ls="--",
+                lw=0.8,
+                label=f"alarm (+{(t[alarm[0]] - collision.onset) * 1e3:.0f} ms)",
+            )
+        ax.set_ylabel(det.units)
+        ax.legend(fontsize=6, loc="upper left")
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle(
+        f"{scenario.robot}: {collision.kind} contact, {collision.region}, {collision.link}", fontsize=9
+    )
+    _save(fig, out / "sample_collision.png")
+
+
+def write_all(out: Path, rows: list[dict], table: list[dict]) -> None:
+    roc(out, table)
+    delays(out, rows, table)
+    false_alarms_vs_delay(out, table)
+    sample_collision(out, rows)

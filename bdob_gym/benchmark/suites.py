@@ -1,0 +1,175 @@
+"""Benchmark suites: versioned lists of scenarios, so that a leaderboard entry names what it was scored on.
+
+A scenario is one episode: robot, task, speed, model error, sensors, contacts, length, episode seed and
+plant seed (which physical robot: its model-error draw and sensor offsets). Calibration scenarios
+(collision-free, contacts off) are separate from test scenarios and use other episode seeds on the same
+physical robot; detectors are calibrated per calibration key (robot, task, speed, model error, sensors,
+plant seed), as one calibrates a real arm on its own collision-free motion.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import asdict, dataclass
+
+CALIBRATION_SEED_OFFSET = 1_000_000
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One episode of a suite (all fields are names of presets, so that a scenario is plain data)."""
+
+    robot: str
+    task: str
+    speed: str
+    model_error: str
+    sensors: str
+    contacts: str
+    duration_s: float
+    seed: int
+    plant_seed: int
+
+    @property
+    def calibration_key(self) -> str:
+        """Episodes of one physical robot (same plant draw) on one task: calibrated together."""
+        return f"{self.robot}|{self.task}|{self.speed}|{self.model_error}|{self.sensors}|{self.plant_seed}"
+
+    @property
+    def key(self) -> str:
+        return f"{self.calibration_key}|{self.contacts}|{self.duration_s:g}|{self.seed}"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A named, versioned set of test scenarios plus the calibration scenarios they need."""
+
+    name: str
+    version: str
+    description: str
+    tests: tuple[Scenario, ...]
+    calibration_episodes: int = 2
+    calibration_s: float = 3.0
+
+    def calibration(self) -> dict[str, tuple[Scenario, ...]]:
+        """Collision-free scenarios per calibration key (seeds disjoint from every test seed)."""
+        out: dict[str, tuple[Scenario, ...]] = {}
+        for s in self.tests:
+            if s.calibration_key in out:
+                continue
+            out[s.calibration_key] = tuple(
+                Scenario(
+                    s.robot,
+                    s.task,
+                    s.speed,
+                    s.model_error,
+                    s.sensors,
+                    "off",
+                    self.calibration_s,
+                    CALIBRATION_SEED_OFFSET + 97 * i + s.seed % 97,
+                    s.plant_seed,
+                )
+                for i in range(self.calibration_episodes)
+            )
+        return out
+
+
+def _grid(robots, tasks, speeds, errors, sensors, contacts, duration, seeds) -> list[Scenario]:
+    # every seed is its own physical robot (plant_seed = seed), calibrated on its own collision-free runs
+    return [
+        Scenario(r, t, sp, e, se, c, duration, seed, seed)
+        for r, t, sp, e, se, c, seed in itertools.product(
+            robots, tasks, speeds, errors, sensors, contacts, seeds
+        )
+    ]
+
+
+def _task(robot: str) -> str:
+    return {"planar2": "hold", "keti7": "paper_cycle"}.get(robot, "pick_place")
+
+
+CATALOGUE = ("planar2", "keti7", "panda", "iiwa", "ur5e", "kinova3", "jaco")
+
+
+def quick() -> Suite:
+    tests = []
+    for robot in ("planar2", "keti7"):
+        tests += _grid(
+            [robot],
+            [_task(robot)],
+            ["normal"],
+            ["paper" if robot == "keti7" else "paper_sim"],
+            ["realistic"],
+            ["transient", "mixed"],
+            4.0,
+            [1, 2],
+        )
+    return Suite(
+        "quick",
+        "1",
+        "CI-sized: planar2 and keti7, the paper's model errors, realistic sensors, "
+        "transient and mixed contacts, 2 seeds, 4 s episodes",
+        tuple(tests),
+        calibration_episodes=1,
+    )
+
+
+def paper() -> Suite:
+    tests = _grid(
+        ["planar2"], ["hold"], ["normal"], ["paper_sim"], ["ideal"], ["paper_sim"], 2.0, range(1, 11)
+    )
+    tests += _grid(
+        ["keti7"], ["paper_cycle"], ["normal"], ["paper"], ["realistic"], ["transient"], 8.0, range(1, 21)
+    )
+    return Suite(
+        "paper",
+        "1",
+        "The paper's two cases: planar2 with a 5 kg unmodelled payload and a contact on "
+        "link 1 at 1.005 s (10 seeds); keti7 on its cycle with the paper's model error and sensor "
+        "offsets, transient human contacts (20 seeds of 8 s)",
+        tuple(tests),
+        calibration_episodes=5,
+        calibration_s=8.0,
+    )
+
+
+def standard_v0() -> Suite:
+    tests = []
+    for robot in CATALOGUE:
+        tests += _grid(
+            [robot],
+            [_task(robot)],
+            ["normal"],
+            ["exact", "moderate", "paper"],
+            ["ideal", "realistic", "faulty"],
+            ["transient", "quasi_static", "guiding"],
+            3.0,
+            [1],
+        )
+        tests += _grid(
+            [robot], [_task(robot)], ["slow", "fast"], ["paper"], ["realistic"], ["transient"], 3.0, [1]
+        )
+    return Suite(
+        "standard-v0",
+        "0",
+        "Every catalogue robot x model error (exact, moderate, paper) x sensors "
+        "(ideal, realistic, faulty) x contacts (transient, quasi-static, guiding) at normal speed, "
+        "plus slow and fast speeds with the paper error; 3 s episodes",
+        tuple(tests),
+    )
+
+
+SUITES = {"quick": quick, "paper": paper, "standard-v0": standard_v0}
+
+
+def make(name: str) -> Suite:
+    """The suite called ``name`` (``quick``, ``paper``, ``standard-v0``)."""
+    if name not in SUITES:
+        raise ValueError(f"unknown suite {name!r}; known suites: {', '.join(SUITES)}")
+    return SUITES[name]()
+
+
+def names() -> list[str]:
+    return list(SUITES)
