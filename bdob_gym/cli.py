@@ -1,22 +1,121 @@
-"""Command line: ``bdob-gym list | demo`` (also ``python -m bdob_gym``)."""
+"""Command line: ``bdob-gym list | bench | leaderboard | score | demo`` (also ``python -m bdob_gym``)."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from pathlib import Path
 
 EXAMPLES = """examples:
-  bdob-gym list            robots, model-error and sensor presets
-  bdob-gym demo --seed 3   the paper's simulation case with one contact
+  bdob-gym list
+  bdob-gym bench --suite quick --out runs/quick                 all built-in detectors, 1 worker
+  bdob-gym bench --suite standard-v0 --workers 2 --out runs/std --resume
+  bdob-gym bench --suite quick --detectors rob,bdob,my_pkg.det:MyDetector --out runs/mine
+  bdob-gym bench --suite quick --executor ray --address auto --out runs/ray
+  bdob-gym leaderboard runs/quick                                 tables and plots from results
+  bdob-gym score --log my_robot.csv --robot panda                 score detectors on a real log
+  bdob-gym demo --seed 3
 """
 
 
 def _list() -> None:
-    from bdob_gym import model_error, robots, sensors
+    import gymnasium as gym
+
+    from bdob_gym import benchmark, contacts, detectors, model_error, robots, sensors
 
     print("robots:", ", ".join(robots.names()))
+    print("environments:", ", ".join(sorted(e for e in gym.registry if e.startswith("bdob_gym/"))))
+    print("detectors:", ", ".join(detectors.names()))
+    print("suites:", ", ".join(benchmark.names()))
     print("model error presets:", ", ".join(model_error.PRESETS))
     print("sensor presets:", ", ".join(sensors.PRESETS))
+    print("contact presets:", ", ".join(contacts.generator.PRESETS))
+
+
+def _detector_names(text: str | None) -> list[str]:
+    from bdob_gym.detectors.registry import BUILTIN
+
+    if not text:
+        return list(BUILTIN)
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise ValueError("--detectors names no detector")
+    return names
+
+
+def _bench(args) -> None:
+    from bdob_gym import benchmark
+    from bdob_gym.benchmark import report, runner
+
+    suite = benchmark.make(args.suite)
+    names = _detector_names(args.detectors)
+    if args.executor == "ray":
+        executor = runner.RayExecutor(address=args.address, workers=args.workers)
+    elif args.executor == "local":
+        executor = runner.LocalExecutor(args.workers)
+    else:
+        raise ValueError(f"unknown executor {args.executor!r}; known: local, ray")
+    benchmark.run(suite, names, args.out, executor=executor, resume=args.resume, progress=not args.quiet)
+    report.write(args.out, plots=not args.no_plots)
+    print((Path(args.out) / "leaderboard.md").read_text())
+
+
+def _leaderboard(args) -> None:
+    from bdob_gym.benchmark import report
+
+    folder = Path(args.dir)
+    if not (folder / "episodes.jsonl").is_file():
+        raise FileNotFoundError(f"{folder} holds no episodes.jsonl (run bdob-gym bench --out {folder} first)")
+    report.write(folder, plots=not args.no_plots)
+    print((folder / "leaderboard.md").read_text())
+
+
+def _score(args) -> None:
+    import numpy as np
+
+    from bdob_gym import detectors, logs, robots
+    from bdob_gym.detectors import StopRule, calibrate
+
+    robot = robots.make(args.robot)
+    rec, contact, interaction = logs.read_log(args.log, robot.dof)
+    contacts = logs.contacts_from_labels(rec.t, contact, interaction)
+    given = json.loads(Path(args.thresholds).read_text()) if args.thresholds else {}
+    first = contacts[0].onset if contacts else np.inf
+    clean = rec.t < first
+    if not given and clean.sum() < 1000:
+        raise ValueError(
+            "no --thresholds and fewer than 1000 contact-free rows before the first contact to calibrate on"
+        )
+    calibration = detectors.Recording(
+        t=rec.t[clean],
+        q=rec.q[clean],
+        dq=rec.dq[clean],
+        tau=rec.tau[clean],
+        tau_cmd=None if rec.tau_cmd is None else rec.tau_cmd[clean],
+    )
+    results = []
+    for name in _detector_names(args.detectors):
+        det = detectors.make(name, robot)
+        if name in given:
+            det.stop = StopRule(thresholds=np.array(given[name], dtype=float))
+        else:
+            calibrate(det, [calibration])
+        results.append(logs.score_log(det, rec, contacts))
+    text = json.dumps(results, indent=1)
+    if args.out:
+        Path(args.out).write_text(text)
+    header = [
+        "detector",
+        "collisions",
+        "detected",
+        "false_alarms",
+        "false_alarms_per_hour",
+        "delay_ms_median",
+    ]
+    print(" | ".join(header))
+    for row in results:
+        print(" | ".join(f"{row[h]:.4g}" if isinstance(row[h], float) else str(row[h]) for h in header))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -27,13 +126,45 @@ def main(argv: list[str] | None = None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("list", help="list robots and presets")
+    sub.add_parser("list", help="robots, environments, detectors, suites and presets")
+    bench = sub.add_parser(
+        "bench",
+        help="score detectors on a benchmark suite",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    bench.add_argument("--suite", default="quick", help="suite name (default quick; see bdob-gym list)")
+    bench.add_argument("--detectors", help="comma-separated names or module:Class (default: all built-in)")
+    bench.add_argument("--out", default="runs/bench", help="output folder (default runs/bench)")
+    bench.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    bench.add_argument("--resume", action="store_true", help="continue a run in --out, skipping what is done")
+    bench.add_argument("--executor", default="local", help="local (default) or ray")
+    bench.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
+    bench.add_argument("--no-plots", action="store_true", help="tables only")
+    bench.add_argument("--quiet", action="store_true", help="no progress bars")
+    board = sub.add_parser("leaderboard", help="render tables and plots from a results folder")
+    board.add_argument("dir", help="a folder written by bdob-gym bench")
+    board.add_argument("--no-plots", action="store_true")
+    score = sub.add_parser("score", help="score detectors on your own robot's log (CSV or Parquet)")
+    score.add_argument(
+        "--log", required=True, help="t, q1..qn, dq1..dqn, tau1..taun [, contact, interaction]"
+    )
+    score.add_argument("--robot", required=True, help="catalogue robot the log comes from")
+    score.add_argument("--detectors", help="comma-separated names (default: all built-in)")
+    score.add_argument("--thresholds", help="JSON file: detector -> per-joint thresholds (else calibrated)")
+    score.add_argument("--out", help="write the results as JSON here")
     demo = sub.add_parser("demo", help="run the paper's simulation case with one contact and print it")
     demo.add_argument("--seed", type=int, default=0, help="seed of the plant and the contact (default 0)")
     args = parser.parse_args(argv)
     try:
         if args.command == "list":
             _list()
+        elif args.command == "bench":
+            _bench(args)
+        elif args.command == "leaderboard":
+            _leaderboard(args)
+        elif args.command == "score":
+            _score(args)
         elif args.command == "demo":
             from bdob_gym.demo import main as demo_main
 

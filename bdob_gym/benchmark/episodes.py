@@ -18,13 +18,14 @@ from bdob_gym.envs.policy import DetectorPolicy
 from bdob_gym.envs.stop_signal import StopSignalEnv
 
 BENCH_CONTACT_RATE = 1.0
-"""Contacts per second of free time in benchmark episodes (presets with a fixed schedule keep theirs)."""
+"""Contacts per second of free time in benchmark episodes (presets with a fixed schedule keep theirs); the
+first contact of an episode is certain, between 0.5 s and 1.0 s."""
 
 
 def contact_spec(name: str) -> ContactSpec:
     spec = contact_preset(name)
     if spec.onsets is None and spec.rate_per_s > 0:
-        spec = dataclasses.replace(spec, rate_per_s=BENCH_CONTACT_RATE, separation_s=0.8)
+        spec = dataclasses.replace(spec, rate_per_s=BENCH_CONTACT_RATE, separation_s=0.8, first_jitter_s=0.5)
     return spec
 
 

@@ -79,7 +79,7 @@ def calibration_path(out: Path, key: str, detector_names: list[str]) -> Path:
     return out / "calibration" / f"{digest}.json"
 
 
-# -- units of work (pure functions, picklable, run in workers) ------------------------------------------------
+# -- units of work (pure functions, picklable, run in workers) --
 def calibrate_key(key: str, scenarios: tuple[Scenario, ...], detector_names: list[str]) -> dict:
     """Thresholds of every detector from the collision-free episodes of one calibration key."""
     robot = catalogue.make(scenarios[0].robot)
@@ -97,8 +97,11 @@ def calibrate_key(key: str, scenarios: tuple[Scenario, ...], detector_names: lis
     return out
 
 
-def score_scenario(scenario: Scenario, detector_names: list[str], thresholds: dict[str, list]) -> list[dict]:
-    """Record ``scenario`` once, replay it through every detector, then run it closed-loop per detector."""
+def score_scenario(scenario: Scenario, detector_names: list[str], calibration: dict) -> list[dict]:
+    """Record ``scenario`` once, replay it through every detector, then run it closed-loop per detector.
+
+    ``calibration`` is the result of `calibrate_key` for the scenario's calibration key."""
+    thresholds, errors = calibration["thresholds"], calibration["errors"]
     started = time.perf_counter()
     recorded = episodes.run(scenario)
     t_record = time.perf_counter() - started
@@ -111,7 +114,7 @@ def score_scenario(scenario: Scenario, detector_names: list[str], thresholds: di
         row = {"scenario": scenario.to_dict(), "key": scenario.key, "detector": name, "status": "ok"}
         try:
             if name not in thresholds:
-                raise RuntimeError("calibration failed for this detector")
+                raise RuntimeError(f"calibration failed: {errors.get(name, 'no thresholds')}")
             th = np.array(thresholds[name])
             det = detectors.make(name, robot, nominal=nominal, stop=StopRule(thresholds=th))
             row.update(_replay(det, recorded, terms, th))
@@ -200,7 +203,7 @@ def _closed(episode: episodes.Episode) -> dict:
     }
 
 
-# -- executors ------------------------------------------------------------------------------------------------
+# -- executors --
 class LocalExecutor:
     """Run units in ``workers`` processes (1: in this process)."""
 
@@ -245,7 +248,7 @@ class RayExecutor:
             on_result(self.ray.get(done[0]))
 
 
-# -- the run --------------------------------------------------------------------------------------------------
+# -- the run --
 def run(
     suite: Suite,
     detector_names: list[str],
@@ -303,7 +306,7 @@ def run(
     for scenario in suite.tests:
         missing = [d for d in detector_names if (scenario.key, d) not in done]
         if missing:
-            jobs.append((scenario, missing, thresholds[scenario.calibration_key]["thresholds"]))
+            jobs.append((scenario, missing, thresholds[scenario.calibration_key]))
     with bar(total=len(jobs), desc="score", unit="episode") as pbar:
 
         def store(rows: list[dict]) -> None:

@@ -161,7 +161,20 @@ def standard_v0() -> Suite:
     )
 
 
-SUITES = {"quick": quick, "paper": paper, "standard-v0": standard_v0}
+def smoke() -> Suite:
+    tests = _grid(["planar2"], ["hold"], ["normal"], ["paper_sim"], ["realistic"], ["transient"], 2.0, [1, 2])
+    return Suite(
+        "smoke",
+        "1",
+        "Test-sized: planar2 holding with the 5 kg payload, realistic sensors, transient "
+        "contacts, 2 seeds of 2 s",
+        tuple(tests),
+        calibration_episodes=1,
+        calibration_s=2.0,
+    )
+
+
+SUITES = {"quick": quick, "paper": paper, "standard-v0": standard_v0, "smoke": smoke}
 
 
 def make(name: str) -> Suite:

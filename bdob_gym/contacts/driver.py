@@ -140,7 +140,7 @@ class ContactDriver:
         local = aabb[:3].copy()
         local[axis] += (2 * event.along - 1) * 0.8 * aabb[3 + axis]
         target = data.geom_xpos[geom] + rot @ local
-        approach_from = self._approach(event, target, rot)
+        approach_from, part_moves = self._approach(event, target, rot)
         start = target + approach_from * (model.geom_rbound[geom] * 2 + 0.1)
         hit = self._ray(geom, start, -approach_from)
         model.geom_size[slot.geom_id, 0] = body.radius
@@ -173,7 +173,7 @@ class ContactDriver:
                 break
             center = center + outward * (gap - clearance)
             data.mocap_pos[slot.mocap_id] = center
-        data.qvel[slot.dof_adr] = event.speed if event.kind == "transient" else 0.0
+        data.qvel[slot.dof_adr] = event.speed if event.kind == "transient" and part_moves else 0.0
         model.body_mass[slot.body_id] = body.mass
         model.body_inertia[slot.body_id] = 0.4 * body.mass * body.radius**2
         model.pair_solref[list(slot.pair_ids)] = [-body.stiffness / (mu * _D_IMPEDANCE), 0.0]
@@ -188,14 +188,15 @@ class ContactDriver:
         mujoco.mj_forward(model, data)
         return ActiveContact(event, geom, point, normal, mu, robot_mass, start=t)
 
-    def _approach(self, event: ContactEvent, target: np.ndarray, rot: np.ndarray) -> np.ndarray:
-        """Unit vector from the contact point toward where the part comes from."""
+    def _approach(self, event: ContactEvent, target: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Unit vector from the contact point toward where the part comes from, and whether the part moves
+        (it stands still in the path of a moving link when the arm runs into it)."""
         if event.kind == "transient" and event.run_into:
             velocity = self._point_velocity(event.link, target)
             speed = np.linalg.norm(velocity)
-            if speed > 1e-3:  # the part stands in the path of the link's motion
-                return velocity / speed
-        return rot @ event.direction
+            if speed > 0.02:  # m/s: the part stands in the path of the link's motion
+                return velocity / speed, False
+        return rot @ event.direction, True
 
     def _point_velocity(self, link: str, point: np.ndarray) -> np.ndarray:
         model, data = self.plant.model, self.plant.data

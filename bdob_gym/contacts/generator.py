@@ -44,6 +44,8 @@ class ContactSpec:
         links: link bodies that may be touched (None: every moving link with a collision geom).
         onsets: fixed onset times, s (overrides ``rate_per_s``), e.g. the paper's (1.005,).
         first_onset_s: earliest onset, s (lets the observers settle after the start).
+        first_jitter_s: if given, the first contact is certain, at first_onset_s + U(0, first_jitter_s);
+            the later ones follow the Poisson process (short episodes then always hold a contact).
         separation_s: free time after a contact ends before the next may start, s.
         human_speed_m_s: (min, max) speed of a part moving into the arm (transient), m/s.
         run_into_share: share of transient contacts in which the arm runs into a still part in its path.
@@ -66,6 +68,7 @@ class ContactSpec:
     links: tuple[str, ...] | None = None
     onsets: tuple[float, ...] | None = None
     first_onset_s: float = 0.5
+    first_jitter_s: float | None = None
     separation_s: float = 1.0
     human_speed_m_s: tuple[float, float] = (0.1, 0.5)
     run_into_share: float = 0.5
@@ -101,6 +104,10 @@ class ContactSpec:
             raise ValueError(f"unknown body region(s) {bad} in regions; known: {', '.join(REGIONS)}")
         if self.onsets is not None and any(not math.isfinite(t) or t < 0 for t in self.onsets):
             raise ValueError(f"onsets must be non-negative times in s, got {self.onsets!r}")
+        if self.first_jitter_s is not None and not (
+            math.isfinite(self.first_jitter_s) and self.first_jitter_s >= 0
+        ):
+            raise ValueError(f"first_jitter_s must be a non-negative number, got {self.first_jitter_s!r}")
         if not 0 <= self.run_into_share <= 1:
             raise ValueError(f"run_into_share must lie in [0, 1], got {self.run_into_share!r}")
         for name in (
@@ -137,6 +144,8 @@ class ContactSpec:
                 if not fixed:
                     break
                 t = fixed.pop(0)
+            elif not events and self.first_jitter_s is not None:
+                t += rng.uniform(0.0, self.first_jitter_s)
             else:
                 t += rng.exponential(1.0 / self.rate_per_s)
             if t >= horizon_s:
@@ -161,7 +170,7 @@ class ContactSpec:
         )
         if kind == "transient":
             run_into = bool(rng.uniform() < self.run_into_share)
-            speed = 0.0 if run_into else float(rng.uniform(*self.human_speed_m_s))
+            speed = float(rng.uniform(*self.human_speed_m_s))  # used when the part moves (see the driver)
             return ContactEvent(
                 **common,
                 speed=speed,
@@ -209,7 +218,8 @@ class ContactEvent:
         direction: unit vector in the link's frame from which the part approaches (sampled on the sphere).
         along: where along the link (0..1 of its collision geom's extent) the point lies.
         speed: approach speed of the part (transient, m/s) or advance speed (quasi-static, m/s).
-        run_into: the arm runs into a still part in its path (transient).
+        run_into: the arm runs into a still part in its path (transient); when the link is not moving at
+            the onset, the part moves into the arm at ``speed`` instead.
         target_force: force a push, clamp or guide aims at, N.
         hold: time the force is held, s.
         stiffness: stiffness behind the part (person's arm or environment), N/m; 0 for a free part.

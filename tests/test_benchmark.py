@@ -1,0 +1,149 @@
+"""The benchmark: matching rules, the run (resume, workers, failures), the leaderboard files, the CLI."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bdob_gym import benchmark
+from bdob_gym.benchmark import matching, report, runner
+from bdob_gym.benchmark.episodes import Contact
+from bdob_gym.cli import main
+from bdob_gym.detectors.rob import ROB
+
+DETECTORS = ["rob", "bdob"]
+
+
+def contact(onset, end, collision=True):
+    return Contact("transient" if collision else "guide", "hand", "link1", onset, end, 50.0, 280.0, collision)
+
+
+def test_matching_rules():
+    t = np.arange(0, 10, 1e-3)
+    alarm = np.zeros_like(t, dtype=bool)
+    fault = np.zeros_like(alarm)
+    alarm[(t >= 1.005) & (t < 1.2)] = True  # detects the collision at 1.0 with 5 ms delay
+    alarm[(t >= 1.4) & (t < 1.45)] = True  # within refractory of the previous run: merged, not false
+    alarm[(t >= 3.0) & (t < 3.1)] = True  # false alarm
+    alarm[(t >= 5.05) & (t < 5.1)] = True  # during the guiding contact: interaction stop
+    alarm[(t >= 7.0) & (t < 7.01)] = True
+    fault[(t >= 7.0) & (t < 7.01)] = True  # a reported sensor fault: fault stop
+    contacts = (contact(1.0, 1.01), contact(5.0, 5.5, collision=False), contact(8.0, 8.02))
+    m = matching.match(t, alarm, fault, contacts)
+    assert m.detected == (True, False)
+    assert m.delay_ms[0] == pytest.approx(5.0, abs=0.5) and m.delay_ms[1] is None
+    assert (m.false_alarms, m.interaction_stops, m.fault_stops, m.interactions) == (1, 1, 1, 1)
+    assert m.free_windows >= 5 and m.false_windows == 1
+    assert list(matching.alarm_events(t, alarm)) == [1005, 3000, 5050, 7000]
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke")
+    rows = benchmark.run(benchmark.make("smoke"), DETECTORS, out, progress=False)
+    table = report.write(out)
+    return out, rows, table
+
+
+def test_run_writes_results_that_pandas_reads(smoke_run):
+    out, rows, _ = smoke_run
+    assert len(rows) == 2 * len(DETECTORS) and all(r["status"] == "ok" for r in rows)
+    frame = pd.read_csv(out / "leaderboard.csv")
+    assert set(frame["detector"]) == set(DETECTORS)
+    board = pd.read_json(out / "leaderboard.json")
+    for column in (
+        "collisions",
+        "detected",
+        "missed",
+        "detection_rate",
+        "false_alarms",
+        "false_alarms_per_hour",
+        "delay_ms_median",
+        "delay_ms_p95",
+        "peak_force_n_median",
+        "iso_violation_rate",
+        "interaction_stops",
+        "us_per_step",
+        "roc_auc",
+        "rank",
+    ):
+        assert column in board.columns
+    assert sorted(board["rank"]) == [1, 2]
+    assert board["collisions"].min() >= 1
+    for name in (
+        "leaderboard.md",
+        "roc.png",
+        "delays.png",
+        "false_alarms_vs_delay.png",
+        "sample_collision.png",
+    ):
+        assert (out / name).stat().st_size > 0
+    episodes = pd.read_json(out / "episodes.jsonl", lines=True)
+    assert len(episodes) == len(rows)
+
+
+def _table(out):
+    return [
+        {k: v for k, v in row.items() if k != "us_per_step"}
+        for row in report.leaderboard(runner.read_lines(out / "episodes.jsonl"))
+    ]
+
+
+def test_two_workers_and_a_resumed_run_give_the_same_table(smoke_run, tmp_path):
+    reference = _table(smoke_run[0])
+    parallel = tmp_path / "parallel"
+    benchmark.run(
+        benchmark.make("smoke"), DETECTORS, parallel, executor=runner.LocalExecutor(2), progress=False
+    )
+    assert _table(parallel) == reference
+    # a run killed mid-write: one complete line kept, the next torn
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    lines = (smoke_run[0] / "episodes.jsonl").read_text().splitlines(keepends=True)
+    (killed / "episodes.jsonl").write_text(lines[0] + lines[1][: len(lines[1]) // 2])
+    with pytest.raises(ValueError, match="pass --resume"):
+        benchmark.run(benchmark.make("smoke"), DETECTORS, killed, progress=False)
+    benchmark.run(benchmark.make("smoke"), DETECTORS, killed, resume=True, progress=False)
+    resumed = runner.read_lines(killed / "episodes.jsonl")
+    keys = [(r["key"], r["detector"]) for r in resumed]
+    assert len(keys) == len(set(keys)) == 2 * len(DETECTORS)  # nothing lost, nothing done twice
+    assert resumed[0] == json.loads(lines[0])  # the complete line was kept, not recomputed
+    assert _table(killed) == reference
+
+
+class Broken(ROB):
+    name = "broken"
+
+    def _run(self, *args):
+        raise RuntimeError("this detector always fails")
+
+
+def test_a_failing_detector_is_recorded_and_the_run_goes_on(tmp_path):
+    rows = benchmark.run(
+        benchmark.make("smoke"), ["rob", "tests.test_benchmark:Broken"], tmp_path, progress=False
+    )
+    broken = [r for r in rows if r["detector"] == "tests.test_benchmark:Broken"]
+    assert broken and all(r["status"] == "failed" and "always fails" in r["error"] for r in broken)
+    assert all(r["status"] == "ok" for r in rows if r["detector"] == "rob")
+    table = {row["detector"]: row for row in report.leaderboard(rows)}
+    assert table["tests.test_benchmark:Broken"]["failed"] == 2
+
+
+def test_cli_bench_leaderboard_and_errors(tmp_path, capsys):
+    out = tmp_path / "cli"
+    assert (
+        main(["bench", "--suite", "smoke", "--detectors", "bdob", "--out", str(out), "--quiet", "--no-plots"])
+        == 0
+    )
+    assert "| 1 | bdob | smoke |" in capsys.readouterr().out
+    assert main(["leaderboard", str(out), "--no-plots"]) == 0
+    assert main(["bench", "--suite", "nope", "--out", str(tmp_path / "x")]) == 2
+    assert "unknown suite 'nope'" in capsys.readouterr().err
+    assert main(["bench", "--suite", "smoke", "--detectors", "magic", "--out", str(tmp_path / "y")]) == 2
+    assert "unknown detector name 'magic'" in capsys.readouterr().err
+    assert main(["leaderboard", str(tmp_path / "empty")]) == 2
+    assert "holds no episodes.jsonl" in capsys.readouterr().err
+    assert main(["list"]) == 0
+    listing = capsys.readouterr().out
+    assert "bdob_gym/Keti7Cycle-v0" in listing and "standard-v0" in listing and "bdob" in listing
