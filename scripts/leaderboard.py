@@ -1,0 +1,65 @@
+"""Regenerate LEADERBOARD.md: every built-in detector (plus any ``--extra module:Class``) on standard-v0.
+
+    python scripts/leaderboard.py [--workers 2] [--out runs/standard-v0] [--extra my_pkg.det:MyDetector]
+
+Resumable (rerun the same command after an interruption). Writes the run folder and copies its table to
+LEADERBOARD.md at the repository root, with the command, the timings and the suite's description.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from bdob_gym import benchmark
+from bdob_gym.benchmark import report, runner
+from bdob_gym.detectors.registry import BUILTIN
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--suite", default="standard-v0")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default="runs/standard-v0")
+    parser.add_argument("--extra", action="append", default=[], help="plugin detector, module:Class")
+    args = parser.parse_args()
+    suite = benchmark.make(args.suite)
+    names = list(BUILTIN) + args.extra
+    out = Path(args.out)
+    started = time.perf_counter()
+    rows = benchmark.run(suite, names, out, executor=runner.LocalExecutor(args.workers), resume=True)
+    elapsed = time.perf_counter() - started
+    table = report.write(out)
+    ok = [r for r in rows if r["status"] == "ok"]
+    record = sum(r["record_s"] for r in ok) / len(names)
+    closed = sum(r.get("closed_loop_s", 0.0) for r in ok)
+    replay = sum(r["us_per_step"] * r["samples"] for r in ok) / 1e6
+    timing = {
+        "wall_s": elapsed,
+        "record_s": record,
+        "closed_loop_s": closed,
+        "replay_s": replay,
+        "workers": args.workers,
+        "episodes": len(suite.tests),
+    }
+    (out / "timing.json").write_text(json.dumps(timing, indent=1))
+    text = report.markdown(table, f"bdob-gym leaderboard: {suite.name} (version {suite.version})")
+    text += (
+        f"\n{suite.description}.\n\nCommand: `python scripts/leaderboard.py --workers {args.workers}`. "
+        f"This run: {elapsed / 60:.1f} min wall with {args.workers} workers on a 2-core machine (CPU time: "
+        f"recording {record / 60:.1f} min, closed loop {closed / 60:.1f} min, "
+        f"replay scoring {replay:.1f} s); "
+        "resumed runs report only the time of their last part.\n"
+    )
+    (ROOT / "LEADERBOARD.md").write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
