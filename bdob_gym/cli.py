@@ -15,6 +15,7 @@ EXAMPLES = """examples:
   bdob-gym bench --suite quick --executor ray --address auto --out runs/ray
   bdob-gym leaderboard runs/quick                                 tables and plots from results
   bdob-gym score --log my_robot.csv --robot panda                 score detectors on a real log
+  bdob-gym reproduce --quick --out runs/repro                    the paper's numbers beside ours
   bdob-gym demo --seed 3
 """
 
@@ -153,6 +154,9 @@ def main(argv: list[str] | None = None) -> int:
     score.add_argument("--detectors", help="comma-separated names (default: all built-in)")
     score.add_argument("--thresholds", help="JSON file: detector -> per-joint thresholds (else calibrated)")
     score.add_argument("--out", help="write the results as JSON here")
+    repro = sub.add_parser("reproduce", help="reproduce the paper's cases and Table 1, beside its numbers")
+    repro.add_argument("--out", default="runs/reproduction", help="output folder (default runs/reproduction)")
+    repro.add_argument("--quick", action="store_true", help="fewer seeds and cycles (CI-sized)")
     demo = sub.add_parser("demo", help="run the paper's simulation case with one contact and print it")
     demo.add_argument("--seed", type=int, default=0, help="seed of the plant and the contact (default 0)")
     args = parser.parse_args(argv)
@@ -165,6 +169,11 @@ def main(argv: list[str] | None = None) -> int:
             _leaderboard(args)
         elif args.command == "score":
             _score(args)
+        elif args.command == "reproduce":
+            from bdob_gym.reproduce import reproduce
+
+            reproduce(args.out, quick=args.quick)
+            print((Path(args.out) / "REPRODUCTION.md").read_text())
         elif args.command == "demo":
             from bdob_gym.demo import main as demo_main
 

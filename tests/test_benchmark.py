@@ -147,3 +147,14 @@ def test_cli_bench_leaderboard_and_errors(tmp_path, capsys):
     assert main(["list"]) == 0
     listing = capsys.readouterr().out
     assert "bdob_gym/Keti7Cycle-v0" in listing and "standard-v0" in listing and "bdob" in listing
+
+
+def test_ray_executor_gives_the_same_table(smoke_run, tmp_path):
+    ray = pytest.importorskip("ray", reason="the ray extra is not installed")
+    try:
+        executor = runner.RayExecutor(workers=2)
+        out = tmp_path / "ray"
+        benchmark.run(benchmark.make("smoke"), DETECTORS, out, executor=executor, progress=False)
+    finally:
+        ray.shutdown()
+    assert _table(out) == _table(smoke_run[0])

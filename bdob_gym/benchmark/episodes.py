@@ -95,6 +95,8 @@ def run(scenario: Scenario, policy: DetectorPolicy | None = None) -> Episode:
             entry[3] = max(entry[3], info["contact_force_peak"])
         if policy is not None:
             action = policy(obs)
+            if env.driver.active is None and not env.driver.events:
+                break  # closed loop: every contact is over, the rest of the episode cannot change its scores
     contacts = []
     for active, onset, end, peak in sorted(touching.values(), key=lambda e: e[1]):
         event = active.event
@@ -111,10 +113,11 @@ def run(scenario: Scenario, policy: DetectorPolicy | None = None) -> Episode:
             )
         )
     env.close()
+    end = k + 1
     return Episode(
-        recording=Recording(t=t, q=q, dq=dq, tau=tau, tau_cmd=tau_cmd),
+        recording=Recording(t=t[:end], q=q[:end], dq=dq[:end], tau=tau[:end], tau_cmd=tau_cmd[:end]),
         contacts=tuple(contacts),
-        sensor_fault=fault,
+        sensor_fault=fault[:end],
         stop_time=env._stop_time,
     )
 

@@ -1,0 +1,429 @@
+"""Reproduce Jung et al. 2014 (SPEC sections 3 and 4): the simulation case, the experiment case and Table 1,
+each number beside the paper's, with the targets checked and said plainly when missed.
+
+    bdob-gym reproduce --out docs/reproduction        (full)
+    bdob-gym reproduce --quick --out runs/repro       (CI-sized: fewer seeds and cycles)
+
+Writes ``paper.json`` (every measured number), ``REPRODUCTION.md`` (the table: paper, ours, target, met)
+and PNG figures (``fig2_simulation.png``, ``fig5_experiment.png``, ``table1_spectrum.png``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bdob_gym import analysis, detectors
+from bdob_gym.benchmark.episodes import Contact
+from bdob_gym.benchmark.runner import write_atomic
+from bdob_gym.contacts import ContactSpec
+from bdob_gym.detectors import Recording, StopRule
+from bdob_gym.envs.stop_signal import StopSignalEnv
+from bdob_gym.nominal import NominalModel
+from bdob_gym.robots import catalogue
+
+PAPER_SIM_THRESHOLDS = (0.02, 0.01)  # N m, joint 1 and 2 (paper section 4.1)
+PAPER_EXP_THRESHOLD = 1.0  # N m (paper section 4.2)
+
+
+@dataclass(frozen=True)
+class Run:
+    recording: Recording
+    contacts: tuple[Contact, ...]
+
+
+def _record(env: StopSignalEnv, seed: int, plant_seed: int | None = None) -> Run:
+    obs, info = env.reset(seed=seed, options={"plant_seed": plant_seed} if plant_seed is not None else None)
+    n = env.robot.dof
+    rows, touching = [np.concatenate([[info["t"]], obs[: 4 * n]])], {}
+    for _ in range(env.default_steps):
+        obs, _, _, _, info = env.step(0)
+        rows.append(np.concatenate([[info["t"]], obs[: 4 * n]]))
+        if info["contact"]:
+            entry = touching.setdefault(id(env.driver.active), [env.driver.active, info["t"], info["t"], 0.0])
+            entry[2], entry[3] = info["t"], max(entry[3], info["contact_force_peak"])
+    data = np.array(rows)
+    rec = Recording(
+        t=data[:, 0],
+        q=data[:, 1 : 1 + n],
+        dq=data[:, 1 + n : 1 + 2 * n],
+        tau=data[:, 1 + 2 * n : 1 + 3 * n],
+        tau_cmd=data[:, 1 + 3 * n :],
+    )
+    contacts = tuple(
+        Contact(a.event.kind, a.event.region, a.event.link, on, off, peak, math.nan, a.event.is_collision)
+        for a, on, off, peak in sorted(touching.values(), key=lambda e: e[1])
+    )
+    return Run(rec, contacts)
+
+
+# -- simulation case (section 4.1, Figs. 1-2) -------------------------------------------------------------
+def simulation_case(seeds: list[int]) -> tuple[dict, list]:
+    robot = catalogue.make("planar2")
+    nominal = NominalModel(robot)
+    env = StopSignalEnv(
+        robot, task="hold", model_error="paper_sim", sensors="ideal", contacts="paper_sim", default_steps=2000
+    )
+    rob_fluct, ratio, false_alarms, detected, delays = [], [], 0, 0, []
+    figure = None
+    for seed in seeds:
+        run = _record(env, seed)
+        rec = run.recording
+        terms = nominal.terms_batch(rec.q, rec.dq)
+        rob = detectors.make("rob", robot, nominal=nominal).evaluate(rec, terms).signal
+        bdob_det = detectors.make(
+            "bdob", robot, nominal=nominal, stop=StopRule(thresholds=PAPER_SIM_THRESHOLDS)
+        )
+        out = bdob_det.evaluate(rec, terms)
+        c = run.contacts[0]
+        t = rec.t
+        inside = (t >= c.onset) & (t <= c.end + 0.1)
+        after = t > c.end + 0.05
+        static = rob[t < c.onset].mean(axis=0)  # the unmodelled payload's static torque
+        rob_fluct.append(0.5 * (rob[after].max(axis=0) - rob[after].min(axis=0)))
+        rob_outside = np.sqrt(np.mean((rob[~inside] - static) ** 2, axis=0))
+        bdob_outside = np.sqrt(np.mean(out.signal[~inside] ** 2, axis=0))
+        ratio.append(bdob_outside / rob_outside)
+        false_alarms += int(np.any(out.alarm & ~inside))
+        hits = np.flatnonzero(out.alarm & inside)
+        if len(hits):
+            detected += 1
+            delays.append((t[hits[0]] - c.onset) * 1e3)
+        if figure is None:
+            figure = [t, rob, out.signal, c]
+    result = {
+        "seeds": len(seeds),
+        "rob_fluctuation_after_collision_nm": np.mean(rob_fluct, axis=0).tolist(),
+        "bdob_over_rob_rms_outside_collision": np.mean(ratio, axis=0).tolist(),
+        "bdob_false_alarm_episodes": false_alarms,
+        "bdob_detected": detected,
+        "bdob_delay_ms_median": float(np.median(delays)) if delays else None,
+    }
+    return result, figure
+
+
+# -- experiment case (section 4.2, Figs. 3-5, Table 2) --------------------------------------------------
+def experiment_case(
+    robots_instances: list[int], free_cycles: int, collisions_per_robot: int
+) -> tuple[dict, list]:
+    robot = catalogue.make("keti7")
+    nominal = NominalModel(robot)
+    cycle_s = 4.0
+    free_env = StopSignalEnv(
+        robot,
+        task="paper_cycle",
+        model_error="paper",
+        sensors="realistic",
+        contacts="off",
+        default_steps=int(free_cycles * cycle_s * 1000),
+    )
+    hit_spec = ContactSpec(
+        rate_per_s=0.5,
+        mix={"transient": 1.0},
+        first_onset_s=0.7,
+        first_jitter_s=1.5,
+        separation_s=1.0,
+        regions=("hand", "lower_arm", "upper_arm", "chest"),
+        run_into_share=0.5,
+    )
+    hit_env = StopSignalEnv(
+        robot,
+        task="paper_cycle",
+        model_error="paper",
+        sensors="realistic",
+        contacts=hit_spec,
+        default_steps=int(cycle_s * 1000),
+    )
+    rob_fa, bdob_fa, bdob_cal_fa, rms_ratio, delays = 0, 0, 0, [], []
+    cycles, collisions, detected, bdob_thresholds = 0, 0, 0, []
+    figure = None
+    for plant in robots_instances:
+        calib = _record(free_env, seed=10_000 + plant, plant_seed=plant)
+        test = _record(free_env, seed=20_000 + plant, plant_seed=plant)
+        cycles += free_cycles
+        cal_terms = nominal.terms_batch(calib.recording.q, calib.recording.dq)
+        terms = nominal.terms_batch(test.recording.q, test.recording.dq)
+        rob1 = detectors.make("rob", robot, nominal=nominal, stop=StopRule(thresholds=PAPER_EXP_THRESHOLD))
+        rob_out = rob1.evaluate(test.recording, terms)
+        rob_fa += _events(test.recording.t, rob_out.alarm)
+        bdob1 = detectors.make("bdob", robot, nominal=nominal, stop=StopRule(thresholds=PAPER_EXP_THRESHOLD))
+        bdob_out = bdob1.evaluate(test.recording, terms)
+        bdob_fa += _events(test.recording.t, bdob_out.alarm)
+        calibrated = detectors.make("bdob", robot, nominal=nominal)
+        rule = detectors.calibrate(calibrated, [(calib.recording, cal_terms)])
+        bdob_thresholds.append(float(np.max(rule.thresholds)))
+        bdob_cal_fa += _events(test.recording.t, calibrated.evaluate(test.recording, terms).alarm)
+        moving = test.recording.t > 0.5
+        rms_ratio.append(
+            float(
+                np.sqrt(np.mean(bdob_out.signal[moving] ** 2)) / np.sqrt(np.mean(rob_out.signal[moving] ** 2))
+            )
+        )
+        for k in range(collisions_per_robot):
+            run = _record(hit_env, seed=30_000 + 100 * plant + k, plant_seed=plant)
+            hits = [c for c in run.contacts if c.collision]
+            if not hits:
+                continue
+            t = run.recording.t
+            out = calibrated.evaluate(run.recording)
+            for c in hits:
+                collisions += 1
+                window = (t >= c.onset) & (t <= min(c.end + 0.1, c.onset + 1.0))
+                alarm = np.flatnonzero(out.alarm & window)
+                if len(alarm):
+                    detected += 1
+                    delays.append((t[alarm[0]] - c.onset) * 1e3)
+            if figure is None:
+                rob_sig = detectors.make("rob", robot, nominal=nominal).evaluate(run.recording).signal
+                figure = [t, run.recording.tau, rob_sig, out.signal, rule.thresholds, hits[0]]
+    standstill = _standstill_offsets(robot, nominal, robots_instances)
+    result = {
+        "robots": len(robots_instances),
+        "collision_free_cycles": cycles,
+        "rob_false_alarms_at_1nm": rob_fa,
+        "bdob_false_alarms_at_1nm": bdob_fa,
+        "bdob_calibrated_threshold_nm_max": max(bdob_thresholds),
+        "bdob_false_alarms_calibrated": bdob_cal_fa,
+        "collisions": collisions,
+        "bdob_detected": detected,
+        "bdob_delay_ms_median": float(np.median(delays)) if delays else None,
+        "bdob_delay_ms_p95": float(np.percentile(delays, 95)) if delays else None,
+        "model_error_removed": 1.0 - float(np.mean(rms_ratio)),
+        "standstill_offset_rob_nm": standstill[0],
+        "standstill_offset_bdob_nm": standstill[1],
+    }
+    return result, figure
+
+
+def _events(t: np.ndarray, alarm: np.ndarray) -> int:
+    from bdob_gym.benchmark.matching import alarm_events
+
+    return len(alarm_events(t, alarm))
+
+
+def _standstill_offsets(robot, nominal, plants: list[int]) -> tuple[float, float]:
+    """Mean |signal| of ROB and BdDOB over the last second of 3 s at rest (home pose, sensor offsets)."""
+    env = StopSignalEnv(
+        robot, task="hold", model_error="paper", sensors="realistic", contacts="off", default_steps=3000
+    )
+    rob, bdob = [], []
+    for plant in plants:
+        run = _record(env, seed=40_000 + plant, plant_seed=plant)
+        late = run.recording.t > 2.0
+        terms = nominal.terms_batch(run.recording.q, run.recording.dq)
+        for name, store in (("rob", rob), ("bdob", bdob)):
+            signal = detectors.make(name, robot, nominal=nominal).evaluate(run.recording, terms).signal
+            store.append(np.mean(np.abs(signal[late])))
+    return float(np.mean(rob)), float(np.mean(bdob))
+
+
+# -- Table 1 -----------------------------------------------------------------------------------------------
+def table1(duration_s: float) -> list[dict]:
+    rows = []
+    for n in range(2, 8):
+        report = analysis.boundary_check(
+            analysis.roll_pitch_chain(n), model_error="paper", w_max=1.0, duration_s=duration_s, seed=n
+        )
+        rows.append(
+            {
+                "n": n,
+                "paper_bound_w_max": 2 * (n - 1),
+                "fraction_below": report.fraction_below,
+                "highest_99_9_w_max": report.highest,
+            }
+        )
+    return rows
+
+
+# -- report --------------------------------------------------------------------------------------------------
+def _targets(sim: dict, exp: dict) -> list[tuple[str, str, str, str, bool]]:
+    """(quantity, paper, ours, target, met)."""
+    f1, f2 = sim["rob_fluctuation_after_collision_nm"]
+    r1, r2 = sim["bdob_over_rob_rms_outside_collision"]
+    delay = exp["bdob_delay_ms_median"]
+    return [
+        (
+            "Sim: ROB model-error fluctuation after the collision (N m, j1 / j2)",
+            "~0.4 / ~0.2",
+            f"{f1:.2f} / {f2:.2f}",
+            "same order (0.1-2 / 0.05-1)",
+            0.1 <= f1 <= 2.0 and 0.05 <= f2 <= 1.0,
+        ),
+        (
+            "Sim: BdDOB RMS outside the collision / ROB's (j1 / j2)",
+            "BdDOB leaves only the collision",
+            f"{r1:.3f} / {r2:.3f}",
+            "< 0.10",
+            r1 < 0.1 and r2 < 0.1,
+        ),
+        (
+            "Sim: BdDOB at 0.02 / 0.01 N m: episodes with a false alarm",
+            "0",
+            f"{sim['bdob_false_alarm_episodes']} of {sim['seeds']}",
+            "0",
+            sim["bdob_false_alarm_episodes"] == 0,
+        ),
+        (
+            "Sim: BdDOB at 0.02 / 0.01 N m: collisions detected",
+            "detected",
+            f"{sim['bdob_detected']} of {sim['seeds']}",
+            "all",
+            sim["bdob_detected"] == sim["seeds"],
+        ),
+        (
+            "Exp: ROB at 1 N m, alarms on collision-free cycles",
+            "false-alarms (swings -10..+2 N m)",
+            f"{exp['rob_false_alarms_at_1nm']} on {exp['collision_free_cycles']} cycles",
+            "> 0",
+            exp["rob_false_alarms_at_1nm"] > 0,
+        ),
+        (
+            "Exp: BdDOB at 1 N m, false alarms on collision-free cycles",
+            "0",
+            f"{exp['bdob_false_alarms_at_1nm']} on {exp['collision_free_cycles']} cycles",
+            "0",
+            exp["bdob_false_alarms_at_1nm"] == 0,
+        ),
+        (
+            "Exp: BdDOB median delay from contact onset (ms)",
+            "5",
+            "-" if delay is None else f"{delay:.1f}",
+            "<= 5",
+            delay is not None and delay <= 5.0,
+        ),
+        (
+            "Exp: collisions detected by BdDOB (calibrated thresholds)",
+            "detected",
+            f"{exp['bdob_detected']} of {exp['collisions']}",
+            ">= 20 collisions, all detected",
+            exp["collisions"] >= 20 and exp["bdob_detected"] == exp["collisions"],
+        ),
+        (
+            "Exp: model-error effect removed by BdDOB (RMS, vs ROB)",
+            "~90 %",
+            f"{100 * exp['model_error_removed']:.0f} %",
+            ">= 90 %",
+            exp["model_error_removed"] >= 0.9,
+        ),
+        (
+            "Exp: torque-sensor offset at standstill (mean |signal|, N m): ROB / BdDOB",
+            "~2 / removed",
+            f"{exp['standstill_offset_rob_nm']:.2f} / {exp['standstill_offset_bdob_nm']:.3f}",
+            "BdDOB < 10 % of ROB",
+            exp["standstill_offset_bdob_nm"] < 0.1 * exp["standstill_offset_rob_nm"],
+        ),
+    ]
+
+
+def _figures(out: Path, sim_fig, exp_fig, table) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, rob, bdob, c = sim_fig
+    fig, axes = plt.subplots(2, 2, figsize=(9, 5), sharex=True)
+    for j in range(2):
+        axes[0, j].plot(t, rob[:, j], lw=0.8)
+        axes[0, j].set_title(f"ROB, joint {j + 1}")
+        axes[1, j].plot(t, bdob[:, j], lw=0.8, color="C1")
+        axes[1, j].axhline(PAPER_SIM_THRESHOLDS[j], color="k", ls=":", lw=0.8)
+        axes[1, j].axhline(-PAPER_SIM_THRESHOLDS[j], color="k", ls=":", lw=0.8)
+        axes[1, j].set_title(f"BdDOB, joint {j + 1} (threshold {PAPER_SIM_THRESHOLDS[j]} N m)")
+        for ax in axes[:, j]:
+            ax.axvline(c.onset, color="r", lw=0.6)
+            ax.set_ylabel("N m")
+        axes[1, j].set_xlabel("time (s)")
+    fig.suptitle("Simulation case (paper Fig. 2): planar2, 5 kg unmodelled payload, contact on link 1")
+    fig.tight_layout()
+    fig.savefig(out / "fig2_simulation.png", dpi=110)
+    plt.close(fig)
+    if exp_fig is not None:
+        t, tau, rob, bdob, th, c = exp_fig
+        j = int(np.argmax(np.abs(bdob[(t >= c.onset) & (t < c.onset + 0.05)]).max(axis=0)))
+        fig, axes = plt.subplots(4, 1, figsize=(8, 8))
+        for ax, y, title in zip(
+            axes[:3], (tau[:, j], rob[:, j], bdob[:, j]), ("torque sensor", "ROB", "BdDOB"), strict=True
+        ):
+            ax.plot(t, y, lw=0.7)
+            ax.axvline(c.onset, color="r", lw=0.6)
+            ax.set_ylabel(f"{title} (N m)")
+        axes[2].axhline(th[j], color="k", ls=":", lw=0.8)
+        axes[2].axhline(-th[j], color="k", ls=":", lw=0.8)
+        zoom = (t > c.onset - 0.03) & (t < c.onset + 0.05)
+        axes[3].plot(t[zoom], bdob[zoom, j], color="C1", label="BdDOB")
+        axes[3].plot(t[zoom], rob[zoom, j] - rob[zoom, j][0], color="C0", label="ROB (shifted)")
+        axes[3].axhline(th[j], color="k", ls=":", lw=0.8)
+        axes[3].axvline(c.onset, color="r", lw=0.6, label="contact onset")
+        axes[3].legend(fontsize=7)
+        axes[3].set_xlabel("time (s)")
+        fig.suptitle(f"Experiment case (paper Fig. 5): keti7, joint {j + 1}, {c.region} contact on {c.link}")
+        fig.tight_layout()
+        fig.savefig(out / "fig5_experiment.png", dpi=110)
+        plt.close(fig)
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    ns = [row["n"] for row in table]
+    ax.plot(ns, [row["paper_bound_w_max"] for row in table], "k--", label="paper: 2(n-1) w_max")
+    ax.plot(
+        ns, [row["highest_99_9_w_max"]["tau_err"] for row in table], "o-", label="measured, 99.9 % of tau_err"
+    )
+    ax.plot(ns, [row["highest_99_9_w_max"]["M"] for row in table], "s-", label="measured, 99.9 % of dM")
+    ax.set(xlabel="DOF n", ylabel="frequency / w_max", title="Table 1: frequency boundary")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "table1_spectrum.png", dpi=110)
+    plt.close(fig)
+
+
+def reproduce(out: Path | str, quick: bool = False) -> dict:
+    """Run the cases and write ``paper.json``, ``REPRODUCTION.md`` and the figures into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    sim, sim_fig = simulation_case(list(range(1, 3 if quick else 11)))
+    exp, exp_fig = experiment_case(
+        list(range(1, 3 if quick else 6)),
+        free_cycles=2 if quick else 4,
+        collisions_per_robot=5,
+    )
+    table = table1(20.0 if quick else 60.0)
+    targets = _targets(sim, exp)
+    result = {
+        "quick": quick,
+        "simulation": sim,
+        "experiment": exp,
+        "table1": table,
+        "targets": [
+            {"quantity": q, "paper": p, "ours": o, "target": tg, "met": m} for q, p, o, tg, m in targets
+        ],
+    }
+    write_atomic(out / "paper.json", json.dumps(result, indent=1))
+    _figures(out, sim_fig, exp_fig, table)
+    lines = [
+        "# Reproduction of Jung et al. 2014",
+        "",
+        f"`bdob-gym reproduce{' --quick' if quick else ''} --out {out}`",
+        "",
+        "| quantity | paper | ours | target | met |",
+        "|---|---|---|---|---|",
+    ]
+    lines += [f"| {q} | {p} | {o} | {tg} | {'yes' if m else '**no**'} |" for q, p, o, tg, m in targets]
+    lines += [
+        "",
+        "## Table 1: frequency boundary (model error `paper`, constant joint speeds, w_max = 1 rad/s)",
+        "",
+        "| n | paper: max frequency | measured: share of tau_err energy below it | measured: 99.9 % of "
+        "tau_err below | of dM below |",
+        "|---|---|---|---|---|",
+    ]
+    for row in table:
+        lines.append(
+            f"| {row['n']} | {row['paper_bound_w_max']} w_max | {row['fraction_below']['tau_err']:.4f} | "
+            f"{row['highest_99_9_w_max']['tau_err']:.2f} w_max | {row['highest_99_9_w_max']['M']:.2f} w_max |"
+        )
+    lines += ["", "Figures: `fig2_simulation.png`, `fig5_experiment.png`, `table1_spectrum.png`.", ""]
+    write_atomic(out / "REPRODUCTION.md", "\n".join(lines))
+    return result
