@@ -9,6 +9,7 @@ plant seed), as one calibrates a real arm on its own collision-free motion.
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 from dataclasses import asdict, dataclass
 
@@ -76,10 +77,18 @@ class Suite:
         return out
 
 
+def stable_seed(*parts) -> int:
+    """A seed from names and numbers, the same in every process (unlike ``hash``)."""
+    return int.from_bytes(hashlib.sha256("|".join(map(str, parts)).encode()).digest()[:4], "little")
+
+
 def _grid(robots, tasks, speeds, errors, sensors, contacts, duration, seeds) -> list[Scenario]:
-    # every seed is its own physical robot (plant_seed = seed), calibrated on its own collision-free runs
+    # Each scenario draws its own contacts, noise and faults (episode seed from all its fields); each
+    # (robot, model error, sensors, seed) is one physical robot, calibrated on its own collision-free runs.
     return [
-        Scenario(r, t, sp, e, se, c, duration, seed, seed)
+        Scenario(
+            r, t, sp, e, se, c, duration, stable_seed(r, t, sp, e, se, c, seed), stable_seed(r, e, se, seed)
+        )
         for r, t, sp, e, se, c, seed in itertools.product(
             robots, tasks, speeds, errors, sensors, contacts, seeds
         )
