@@ -11,17 +11,15 @@ and PNG figures (``fig2_simulation.png``, ``fig5_experiment.png``, ``table1_spec
 from __future__ import annotations
 
 import json
-import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from bdob_gym import analysis, detectors
-from bdob_gym.benchmark.episodes import Contact
+from bdob_gym.benchmark.episodes import Episode, run_env
 from bdob_gym.benchmark.runner import write_atomic
 from bdob_gym.contacts import ContactSpec
-from bdob_gym.detectors import Recording, StopRule
+from bdob_gym.detectors import StopRule
 from bdob_gym.envs.stop_signal import StopSignalEnv
 from bdob_gym.nominal import NominalModel
 from bdob_gym.robots import catalogue
@@ -30,35 +28,8 @@ PAPER_SIM_THRESHOLDS = (0.02, 0.01)  # N m, joint 1 and 2 (paper section 4.1)
 PAPER_EXP_THRESHOLD = 1.0  # N m (paper section 4.2)
 
 
-@dataclass(frozen=True)
-class Run:
-    recording: Recording
-    contacts: tuple[Contact, ...]
-
-
-def _record(env: StopSignalEnv, seed: int, plant_seed: int | None = None) -> Run:
-    obs, info = env.reset(seed=seed, options={"plant_seed": plant_seed} if plant_seed is not None else None)
-    n = env.robot.dof
-    rows, touching = [np.concatenate([[info["t"]], obs[: 4 * n]])], {}
-    for _ in range(env.default_steps):
-        obs, _, _, _, info = env.step(0)
-        rows.append(np.concatenate([[info["t"]], obs[: 4 * n]]))
-        if info["contact"]:
-            entry = touching.setdefault(id(env.driver.active), [env.driver.active, info["t"], info["t"], 0.0])
-            entry[2], entry[3] = info["t"], max(entry[3], info["contact_force_peak"])
-    data = np.array(rows)
-    rec = Recording(
-        t=data[:, 0],
-        q=data[:, 1 : 1 + n],
-        dq=data[:, 1 + n : 1 + 2 * n],
-        tau=data[:, 1 + 2 * n : 1 + 3 * n],
-        tau_cmd=data[:, 1 + 3 * n :],
-    )
-    contacts = tuple(
-        Contact(a.event.kind, a.event.region, a.event.link, on, off, peak, math.nan, a.event.is_collision)
-        for a, on, off, peak in sorted(touching.values(), key=lambda e: e[1])
-    )
-    return Run(rec, contacts)
+def _record(env: StopSignalEnv, seed: int, plant_seed: int | None = None) -> Episode:
+    return run_env(env, seed, plant_seed)
 
 
 # -- simulation case (section 4.1, Figs. 1-2) -------------------------------------------------------------

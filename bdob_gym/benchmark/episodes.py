@@ -69,7 +69,16 @@ class Episode:
 def run(scenario: Scenario, policy: DetectorPolicy | None = None) -> Episode:
     """Run ``scenario``; with ``policy`` its detector stops the arm (closed loop)."""
     env = make_env(scenario)
-    obs, info = env.reset(seed=scenario.seed, options={"plant_seed": scenario.plant_seed})
+    episode = run_env(env, scenario.seed, scenario.plant_seed, policy)
+    env.close()
+    return episode
+
+
+def run_env(
+    env: StopSignalEnv, seed: int, plant_seed: int | None = None, policy: DetectorPolicy | None = None
+) -> Episode:
+    """One episode of ``env`` (its ``default_steps`` long) from ``seed`` on the robot ``plant_seed``."""
+    obs, info = env.reset(seed=seed, options={"plant_seed": plant_seed} if plant_seed is not None else None)
     steps = env.default_steps
     n = env.robot.dof
     t = np.empty(steps + 1)
@@ -112,7 +121,6 @@ def run(scenario: Scenario, policy: DetectorPolicy | None = None) -> Episode:
                 collision=event.is_collision,
             )
         )
-    env.close()
     end = k + 1
     return Episode(
         recording=Recording(t=t[:end], q=q[:end], dq=dq[:end], tau=tau[:end], tau_cmd=tau_cmd[:end]),
