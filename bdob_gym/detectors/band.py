@@ -19,6 +19,7 @@ import math
 import numpy as np
 from scipy.signal import lfilter_zi
 
+from bdob_gym.detectors import kernels
 from bdob_gym.detectors.base import Detector, Recording
 from bdob_gym.detectors.dob import diagonal_inertia
 from bdob_gym.detectors.filters import Butterworth2, HighPass1, LowPass1, _positive, check_lowpass
@@ -66,27 +67,33 @@ class BandPassDetector(Detector):
         self.state: np.ndarray | None = None  # Butterworth state (order 2), set at the first step
         self.y = np.zeros(n)
 
+    def corner_law(self) -> tuple[float, float]:
+        """(V, U) of the corner w_c = V max_i |q'_i| + U, rad/s."""
+        raise NotImplementedError
+
     def _init(self, t, q, dq, tau, terms: NominalTerms | None) -> np.ndarray:
         self.increment.init(dq, terms)
         self._reset_state()
-        self.low = self.increment.steady(dq, tau, terms)  # the low-pass starts in steady state
-        return self.y
+        self.low = np.array(self.increment.steady(dq, tau, terms), dtype=float)  # low-pass in steady state
+        self._low_prev = self.low.copy()
+        self._law = self.corner_law()
+        return self.y.copy()
 
     def _butterworth_state(self, low0: np.ndarray, dt: float) -> np.ndarray:
         b, a = self.lowpass.coefficients(dt)
         return lfilter_zi(b, a)[:, None] * low0[None, :]
 
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms) -> np.ndarray:
-        x = self.increment.step(dt, dq, tau, terms) / dt
-        low_prev = self.low
         if self.params.order == 1:
-            self.low = self.lowpass.step(self.low, x, dt)
+            self.increment.step_lowpass(dt, dq, tau, terms, self.lowpass, self.low)
         else:
+            u = self.increment.step(dt, dq, tau, terms)
             if self.state is None:
-                self.state = self._butterworth_state(low_prev, dt)
-            self.low = self.lowpass.step(self.state, x, dt)
-        self.y = self.highpass.step(self.y, self.low, low_prev, float(self.corner(dq)), dt)
-        return self.y
+                self.state = self._butterworth_state(self.low, dt)
+            self.low = np.ascontiguousarray(self.lowpass.step(self.state, u / dt, dt))
+        V, U = self._law
+        kernels.highpass(self.y, self.low, self._low_prev, dq, V, U, dt)
+        return self.y.copy()
 
     def _run(self, rec: Recording, terms: TermsBatch | None, start: int, stop: int) -> np.ndarray:
         n = self.robot.dof

@@ -41,8 +41,8 @@ class DetectorBank:
                 q, dq, tau = (np.asarray(v, dtype=float) for v in (q, dq, tau))
                 tau_cmd = None if tau_cmd is None else np.asarray(tau_cmd, dtype=float)
                 terms = self.nominal.terms(q, dq) if self._needs_terms else None
-                self._t_prev = float(t)
-                return {d.name: d.advance(float(t), q, dq, tau, tau_cmd, terms) for d in self.detectors}
+                self._t_prev = t = float(t)
+                return {d.name: d.advance(t, q, dq, tau, tau_cmd, terms) for d in self.detectors}
         except Exception as exc:  # fail safe, as Detector.update
             fault = f"{type(exc).__name__}: {exc}"
         return {d.name: d.fail(fault) for d in self.detectors}

@@ -24,6 +24,7 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
+from bdob_gym.detectors import kernels
 from bdob_gym.nominal import NominalModel, NominalTerms, TermsBatch
 from bdob_gym.robots.robot import Robot
 
@@ -339,10 +340,9 @@ class Detector(ABC):
         level = 0
         if rule.thresholds is None and rule.contact_thresholds is None:
             return DetectorOutput(signal, self._thresholds, False, 0, None)
-        magnitude = np.abs(signal)
-        if rule.contact_thresholds is not None and (magnitude > rule.contact_thresholds).any():
+        if rule.contact_thresholds is not None and kernels.exceeds(signal, rule.contact_thresholds):
             level = 1
-        if rule.thresholds is not None and (magnitude > rule.thresholds).any():
+        if rule.thresholds is not None and kernels.exceeds(signal, rule.thresholds):
             self._above += 1
         else:
             self._above = 0

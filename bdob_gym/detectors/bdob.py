@@ -59,6 +59,9 @@ class BdDOB(BandPassDetector):
         self.V = 2.0 * (self.robot.dof - 1) if self.params.V is None else float(self.params.V)
         super()._setup()
 
+    def corner_law(self) -> tuple[float, float]:
+        return self.V, float(self.params.U)
+
     def corner(self, dq: np.ndarray) -> np.ndarray | float:
         """w_c = V max_i |q'_i| + U (rad/s), per row of ``dq``."""
         if dq.ndim == 1:

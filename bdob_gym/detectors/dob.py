@@ -70,12 +70,12 @@ class DOB(Detector):
 
     def _init(self, t, q, dq, tau, terms) -> np.ndarray:
         self.increment.init(dq, None)
-        self.d = self.increment.steady(dq, tau, None)
-        return self.d
+        self.d = np.array(self.increment.steady(dq, tau, None), dtype=float)
+        return self.d.copy()
 
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms) -> np.ndarray:
-        self.d = self.filter.step(self.d, self.increment.step(dt, dq, tau, None) / dt, dt)
-        return self.d
+        self.increment.step_lowpass(dt, dq, tau, None, self.filter, self.d)
+        return self.d.copy()
 
     def _run(self, rec: Recording, terms: TermsBatch | None, start: int, stop: int) -> np.ndarray:
         dt = float(rec.t[start + 1] - rec.t[start])

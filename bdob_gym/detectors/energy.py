@@ -20,7 +20,7 @@ import numpy as np
 
 from bdob_gym.detectors.base import Detector, Recording
 from bdob_gym.detectors.filters import LowPass1, check_lowpass
-from bdob_gym.detectors.residual import quadrature_run, quadrature_step
+from bdob_gym.detectors.residual import quadrature_run
 from bdob_gym.nominal import NominalTerms, TermsBatch
 
 
@@ -62,11 +62,16 @@ class EnergyObserver(Detector):
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms: NominalTerms) -> np.ndarray:
         E = 0.5 * float(terms.p @ dq) + terms.potential
         g = float(dq @ terms.friction)
-        friction_work = float(quadrature_step(np.array(g), [np.array(x) for x in self.g], dt, self.dt_prev))
-        work = float(tau @ (q - self.q)) - friction_work
-        u = E - self.E - work
-        self.E, self.q, self.dt_prev, self.g = E, q, dt, [self.g[-1], g]
-        self.r = self.filter.step(self.r, np.array([u / dt]), dt)
+        hist = self.g
+        if len(hist) >= 2 and self.dt_prev is not None and abs(dt - self.dt_prev) <= 1e-9 * dt:
+            c = dt / 12.0
+            friction_work = (5.0 * c) * g + (8.0 * c) * hist[-1] - c * hist[-2]  # as `quadrature_step`
+        else:
+            friction_work = (0.5 * dt) * (g + hist[-1])
+        u = E - self.E - (float(tau @ (q - self.q)) - friction_work)
+        self.E, self.q, self.dt_prev, self.g = E, q, dt, [hist[-1], g]
+        a = float(self.filter.pole(dt)[0])
+        self.r = np.array([a * self.r[0] + (1.0 - a) * (u / dt)])
         return self.r
 
     def _run(self, rec: Recording, terms: TermsBatch, start: int, stop: int) -> np.ndarray:

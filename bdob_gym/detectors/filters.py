@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import lfilter
 
+from bdob_gym.detectors import kernels
+
 
 def _positive(name: str, value) -> np.ndarray:
     array = np.asarray(value, dtype=float)
@@ -44,13 +46,19 @@ class LowPass1:
     def pole(self, dt: float) -> np.ndarray:
         cache = self.__dict__.setdefault("_cache", {})
         if cache.get("dt") != dt:  # the control step rarely changes: compute the pole once per step size
-            a = np.exp(-self.gain * dt) if self.method == "exact" else 1.0 - self.gain * dt
-            cache.update(dt=dt, a=a, b=1.0 - a)
+            gain = np.asarray(self.gain, dtype=float)
+            a = np.exp(-gain * dt) if self.method == "exact" else 1.0 - gain * dt
+            cache.update(dt=dt, a=np.ascontiguousarray(a), b=np.ascontiguousarray(1.0 - a))
         return cache["a"]
 
     def step(self, y: np.ndarray, x: np.ndarray, dt: float) -> np.ndarray:
         a = self.pole(dt)
         return a * y + self._cache["b"] * x
+
+    def step_increment(self, y: np.ndarray, u: np.ndarray, dt: float) -> None:
+        """In place, compiled: y = a y + (1 - a) u / dt, for an increment u over the step."""
+        a = self.pole(dt)
+        kernels.lowpass(y, u, dt, a, self._cache["b"])
 
     def run(self, x: np.ndarray, dt: float, y0: np.ndarray) -> np.ndarray:
         """y_1..y_T from x_1..x_T (rows) and y_0, for a constant step ``dt``."""

@@ -46,5 +46,8 @@ class FixedBandDOB(BandPassDetector):
     name = "fixed_band_dob"
     Params = FixedBandParams
 
+    def corner_law(self) -> tuple[float, float]:
+        return 0.0, float(self.params.w_low)
+
     def corner(self, dq: np.ndarray) -> float:
         return float(self.params.w_low)

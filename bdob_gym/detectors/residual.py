@@ -19,6 +19,7 @@ from typing import Literal
 
 import numpy as np
 
+from bdob_gym.detectors import kernels
 from bdob_gym.nominal import NominalTerms, TermsBatch
 
 Base = Literal["momentum", "dob"]
@@ -48,14 +49,18 @@ def quadrature_run(h: np.ndarray, dt: float) -> np.ndarray:
 
 
 class Increment:
-    """Online and offline base increments u_k (N m s) for ``base`` ``"momentum"`` or ``"dob"``."""
+    """Online and offline base increments u_k (N m s) for ``base`` ``"momentum"`` or ``"dob"``.
+
+    The online `step` runs compiled (`bdob_gym.detectors.kernels`) on state arrays and returns a buffer that
+    the next step overwrites; `run` is the array form of the same arithmetic."""
 
     def __init__(self, base: Base, inertia: np.ndarray) -> None:
         if base not in BASES:
             raise ValueError(f"base must be one of {BASES}, got {base!r}")
-        self.base, self.inertia = base, inertia
-        self._p = np.zeros_like(inertia)
-        self._h: list[np.ndarray] = []
+        self.base, self.inertia = base, np.ascontiguousarray(inertia, dtype=float)
+        n = len(self.inertia)
+        self._p, self._h1, self._h2, self._u = (np.zeros(n) for _ in range(4))
+        self._history = 0
         self._dt: float | None = None
 
     def steady(self, dq: np.ndarray, tau: np.ndarray, terms) -> np.ndarray:
@@ -67,22 +72,55 @@ class Increment:
 
     def init(self, dq: np.ndarray, terms: NominalTerms | None) -> None:
         if self.base == "momentum":
-            self._p, self._h = terms.p, [_h(terms)]
+            self._p[:] = terms.p
+            self._h1[:] = _h(terms)
+            self._history = 1
         else:
-            self._p = self.inertia * dq
+            self._p[:] = self.inertia * dq
         self._dt = None
 
     def step(self, dt: float, dq: np.ndarray, tau: np.ndarray, terms: NominalTerms | None) -> np.ndarray:
         if self.base == "dob":
-            p = self.inertia * dq
-            u = p - self._p - dt * tau
-            self._p = p
-            return u
-        h = _h(terms)
-        u = terms.p - self._p - dt * tau - quadrature_step(h, self._h, dt, self._dt)
-        self._p, self._dt = terms.p, dt
-        self._h = [self._h[-1], h]
-        return u
+            kernels.dob_increment(self.inertia, dq, self._p, dt, tau, self._u)
+            return self._u
+        # Adams-Moulton 3 when the last two steps are equal and two past samples exist, else trapezoid
+        am3 = self._history >= 2 and self._dt is not None and abs(dt - self._dt) <= 1e-9 * dt
+        kernels.momentum_increment(
+            terms.p, self._p, terms.CTdq, terms.G, terms.friction, self._h1, self._h2, am3, dt, tau, self._u
+        )
+        self._dt, self._history = dt, 2
+        return self._u
+
+    def step_lowpass(self, dt: float, dq, tau, terms, lowpass, y: np.ndarray) -> None:
+        """`step` and then ``lowpass`` (a `LowPass1`) on ``y``, in place: one compiled call per step."""
+        a = lowpass.pole(dt)
+        b = lowpass._cache["b"]
+        if self.base == "dob":
+            kernels.residual_lowpass(
+                False, dq, self._p, dq, dq, dq, dq, dq, False, self.inertia, dq, dt, tau, self._u, y, a, b
+            )
+            return
+        am3 = self._history >= 2 and self._dt is not None and abs(dt - self._dt) <= 1e-9 * dt
+        kernels.residual_lowpass(
+            True,
+            terms.p,
+            self._p,
+            terms.CTdq,
+            terms.G,
+            terms.friction,
+            self._h1,
+            self._h2,
+            am3,
+            self.inertia,
+            dq,
+            dt,
+            tau,
+            self._u,
+            y,
+            a,
+            b,
+        )
+        self._dt, self._history = dt, 2
 
     def run(self, dq: np.ndarray, tau: np.ndarray, terms: TermsBatch | None, dt: float) -> np.ndarray:
         """u_1..u_{T-1} of a uniformly sampled segment (rows 0..T-1, row 0 initialises)."""

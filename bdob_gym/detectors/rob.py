@@ -54,13 +54,12 @@ class ROB(Detector):
 
     def _init(self, t, q, dq, tau, terms: NominalTerms) -> np.ndarray:
         self.increment.init(dq, terms)
-        self.r = self.increment.steady(dq, tau, terms)
-        return self.r
+        self.r = np.array(self.increment.steady(dq, tau, terms), dtype=float)
+        return self.r.copy()
 
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms: NominalTerms) -> np.ndarray:
-        u = self.increment.step(dt, dq, tau, terms)
-        self.r = self.filter.step(self.r, u / dt, dt)
-        return self.r
+        self.increment.step_lowpass(dt, dq, tau, terms, self.filter, self.r)
+        return self.r.copy()
 
     def _run(self, rec: Recording, terms: TermsBatch, start: int, stop: int) -> np.ndarray:
         dt = float(rec.t[start + 1] - rec.t[start])

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bdob_gym.detectors import kernels
 from bdob_gym.detectors.base import Detector, Recording
 from bdob_gym.detectors.filters import LowPass1, check_lowpass
 from bdob_gym.nominal import NominalTerms, TermsBatch
@@ -43,15 +44,15 @@ class TorqueThreshold(Detector):
         self.y = np.zeros(self.robot.dof)
 
     def _init(self, t, q, dq, tau, terms: NominalTerms) -> np.ndarray:
-        self.dq = dq
-        self.y = terms.Cdq + terms.G + terms.friction - tau  # steady state, q'' = 0
-        return self.y
+        self.dq = np.array(dq, dtype=float)
+        self.y = np.array(terms.Cdq + terms.G + terms.friction - tau, dtype=float)  # steady state, q'' = 0
+        self._x = np.zeros(self.robot.dof)
+        return self.y.copy()
 
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms: NominalTerms) -> np.ndarray:
-        x = terms.M @ ((dq - self.dq) / dt) + terms.Cdq + terms.G + terms.friction - tau
-        self.dq = dq
-        self.y = self.filter.step(self.y, x, dt)
-        return self.y
+        kernels.direct_residual(terms.M, dq, self.dq, dt, terms.Cdq, terms.G, terms.friction, tau, self._x)
+        self.filter.step_increment(self.y, self._x * dt, dt)
+        return self.y.copy()
 
     def _run(self, rec: Recording, terms: TermsBatch, start: int, stop: int) -> np.ndarray:
         dt = float(rec.t[start + 1] - rec.t[start])

@@ -1,0 +1,88 @@
+"""Compiled (numba) per-sample kernels of the online detectors.
+
+Each kernel is the scalar form of the array code of the offline path, operation for operation (so online and
+offline agree to rounding); the state arrays are updated in place. Only the online path uses them: a numpy
+expression on a 7-vector costs about 0.5 us of dispatch, and a detector step is a dozen of them.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+
+@njit(cache=True)
+def momentum_increment(p, p_prev, ctdq, g, fr, h1, h2, am3, dt, tau, u):  # pragma: no cover - compiled
+    """u = p - p_prev - dt tau - int (C^T q' - G - tau_f); updates p_prev and the history h1, h2."""
+    c = dt / 12.0
+    half = 0.5 * dt
+    for i in range(p.shape[0]):
+        h = ctdq[i] - g[i] - fr[i]
+        if am3:
+            quad = (5.0 * c) * h + (8.0 * c) * h1[i] - c * h2[i]
+        else:
+            quad = half * (h + h1[i])
+        u[i] = p[i] - p_prev[i] - dt * tau[i] - quad
+        p_prev[i] = p[i]
+        h2[i] = h1[i]
+        h1[i] = h
+
+
+@njit(cache=True)
+def dob_increment(inertia, dq, p_prev, dt, tau, u):  # pragma: no cover - compiled
+    """u = M_d q' - M_d q'_prev - dt tau; updates p_prev = M_d q'."""
+    for i in range(dq.shape[0]):
+        p = inertia[i] * dq[i]
+        u[i] = p - p_prev[i] - dt * tau[i]
+        p_prev[i] = p
+
+
+@njit(cache=True)
+def lowpass(y, u, dt, a, b):  # pragma: no cover - compiled
+    """y = a y + b (u / dt), in place."""
+    for i in range(y.shape[0]):
+        y[i] = a[i] * y[i] + b[i] * (u[i] / dt)
+
+
+@njit(cache=True)
+def highpass(y, x, x_prev, dq, V, U, dt):  # pragma: no cover - compiled
+    """Tustin high-pass with corner w_c = V max|q'| + U; updates y and x_prev = x."""
+    w_max = 0.0
+    for i in range(dq.shape[0]):
+        w_max = max(w_max, abs(dq[i]))
+    a = (V * w_max + U) * dt / 2.0
+    for i in range(y.shape[0]):
+        y[i] = ((x[i] - x_prev[i]) + (1.0 - a) * y[i]) / (1.0 + a)
+        x_prev[i] = x[i]
+
+
+@njit(cache=True)
+def direct_residual(M, dq, dq_prev, dt, cdq, g, fr, tau, x):  # pragma: no cover - compiled
+    """x = M (q' - q'_prev)/dt + C q' + G + tau_f - tau; updates dq_prev."""
+    n = dq.shape[0]
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += M[i, j] * ((dq[j] - dq_prev[j]) / dt)
+        x[i] = s + cdq[i] + g[i] + fr[i] - tau[i]
+    for i in range(n):
+        dq_prev[i] = dq[i]
+
+
+@njit(cache=True)
+def exceeds(signal, thresholds):  # pragma: no cover - compiled
+    """Whether |signal_i| > threshold_i for some channel (thresholds of length 1 apply to all)."""
+    single = thresholds.shape[0] == 1
+    for i in range(signal.shape[0]):
+        if abs(signal[i]) > (thresholds[0] if single else thresholds[i]):
+            return True
+    return False
+
+
+@njit(cache=True)
+def residual_lowpass(momentum, p, p_prev, ctdq, g, fr, h1, h2, am3, inertia, dq, dt, tau, u, y, a, b):
+    """`momentum_increment` (``momentum``) or `dob_increment`, then `lowpass` on y: one call a step."""
+    if momentum:  # pragma: no cover - compiled
+        momentum_increment(p, p_prev, ctdq, g, fr, h1, h2, am3, dt, tau, u)
+    else:
+        dob_increment(inertia, dq, p_prev, dt, tau, u)
+    lowpass(y, u, dt, a, b)
