@@ -7,13 +7,13 @@ For keti7 and panda on a recorded 10 s of the paper's cycle (paper model error, 
 - all built-in detectors together through a DetectorBank (one evaluation of M, C, G for all), and the
   nominal terms alone;
 - each detector offline (``evaluate``) on the recording with precomputed terms, samples per second.
-Timings are medians of 3 repetitions, measured side by side in one run.
+Timings are the fastest of 5 repetitions (the usual estimator of a cost on a noisy machine, as ``timeit``
+advises; medians on this shared 2-core machine vary by up to 2x between runs), side by side in one run.
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 from functools import partial
 
@@ -45,13 +45,14 @@ def recording(name: str, seconds: float) -> Recording:
     )
 
 
-def median_time(fn, repeats: int = 3) -> float:
+def best_time(fn, repeats: int = 5) -> float:
+    """Fastest of ``repeats`` runs, s."""
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
         fn()
         times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return min(times)
 
 
 def run_online(det, rec: Recording, terms: list) -> None:
@@ -86,19 +87,19 @@ def main() -> None:
         batch = nominal.terms_batch(rec.q, rec.dq)
         terms = [batch.at(k, rec.q[k], rec.dq[k]) for k in range(T)]
         print(f"\n{robot_name} ({robot.dof} DOF), {T} samples")
-        t_terms = median_time(partial(run_terms, nominal, rec)) / T
+        t_terms = best_time(partial(run_terms, nominal, rec)) / T
         print(f"  nominal terms (M, C, G, p, C^T q', friction, U_g), once per step: {t_terms * 1e6:6.1f} us")
         print(f"  {'detector':18s} {'online us/update':>17s} {'offline samples/s':>18s}")
         total = 0.0
         for name in names:
             det = detectors.make(name, robot, nominal=nominal)
-            t_on = median_time(partial(run_online, det, rec, terms)) / T
-            t_off = median_time(partial(det.evaluate, rec, batch))
+            t_on = best_time(partial(run_online, det, rec, terms)) / T
+            t_off = best_time(partial(det.evaluate, rec, batch))
             total += t_on
             print(f"  {name:18s} {t_on * 1e6:17.1f} {T / t_off:18,.0f}")
         print(f"  sum of the {len(names)} single updates (terms given): {total * 1e6:.1f} us")
         bank = DetectorBank([detectors.make(n, robot, nominal=nominal) for n in names], nominal)
-        t_bank = median_time(partial(run_bank, bank, rec)) / T
+        t_bank = best_time(partial(run_bank, bank, rec)) / T
         print(
             f"  all {len(names)} in one DetectorBank: {t_bank * 1e6:.1f} us per control step with the terms, "
             f"{(t_bank - t_terms) * 1e6:.1f} us without"

@@ -75,25 +75,29 @@ class BandPassDetector(Detector):
         self.increment.init(dq, terms)
         self._reset_state()
         self.low = np.array(self.increment.steady(dq, tau, terms), dtype=float)  # low-pass in steady state
-        self._low_prev = self.low.copy()
         self._law = self.corner_law()
-        return self.y.copy()
+        if self.params.order == 1:
+            self.packed = self.increment.packed(self.lowpass, self.low)
+        self.hp = np.zeros((2, self.robot.dof))  # high-pass output and previous input
+        self.hp[1] = self.low
+        return self.hp[0].copy()
 
     def _butterworth_state(self, low0: np.ndarray, dt: float) -> np.ndarray:
         b, a = self.lowpass.coefficients(dt)
         return lfilter_zi(b, a)[:, None] * low0[None, :]
 
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms) -> np.ndarray:
-        if self.params.order == 1:
-            self.increment.step_lowpass(dt, dq, tau, terms, self.lowpass, self.low)
-        else:
-            u = self.increment.step(dt, dq, tau, terms)
-            if self.state is None:
-                self.state = self._butterworth_state(self.low, dt)
-            self.low = np.ascontiguousarray(self.lowpass.step(self.state, u / dt, dt))
         V, U = self._law
-        kernels.highpass(self.y, self.low, self._low_prev, dq, V, U, dt)
-        return self.y.copy()
+        if self.params.order == 1:
+            self.increment.step_packed(self.packed, dt, dq, tau, terms)
+            kernels.band_highpass(self.hp, self.packed, dq, V, U, dt)
+            return self.hp[0].copy()
+        u = self.increment.step(dt, dq, tau, terms)
+        if self.state is None:
+            self.state = self._butterworth_state(self.low, dt)
+        self.low = np.ascontiguousarray(self.lowpass.step(self.state, u / dt, dt))
+        kernels.highpass(self.hp[0], self.low, self.hp[1], dq, V, U, dt)
+        return self.hp[0].copy()
 
     def _run(self, rec: Recording, terms: TermsBatch | None, start: int, stop: int) -> np.ndarray:
         n = self.robot.dof

@@ -30,7 +30,6 @@ from bdob_gym.robots.robot import Robot
 
 # Magnitudes no sensor of an arm produces: beyond them an input is a fault, not a measurement.
 PLAUSIBLE = {"q": 1e3, "dq": 1e3, "tau": 1e5, "tau_cmd": 1e5}  # rad, rad/s, N m, N m
-_PLAUSIBLE_SQUARED = {name: limit * limit for name, limit in PLAUSIBLE.items()}
 
 
 class DetectorOutput(NamedTuple):
@@ -157,20 +156,26 @@ class OfflineResult:
         return int(hits[0]) if len(hits) else None
 
 
+def _is_vector(value: Any, n: int) -> bool:
+    return type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,)
+
+
+def _fast_ok(n: int, channels: dict) -> bool:
+    q, dq, tau, cmd = channels.get("q"), channels.get("dq"), channels.get("tau"), channels.get("tau_cmd")
+    if len(channels) != 4 or not (_is_vector(q, n) and _is_vector(dq, n) and _is_vector(tau, n)):
+        return False
+    if cmd is None:
+        cmd = tau
+    elif not _is_vector(cmd, n):
+        return False
+    return kernels.plausible(q, dq, tau, cmd)
+
+
 def validate(robot_dof: int, t: Any, t_prev: float | None, **channels: Any) -> str | None:
     """The reason a sample cannot be trusted, or None."""
-    # Fast path for the common case (float arrays of the right shape): one dot product per channel is
-    # NaN, inf or above the bound whenever an element is non-finite or implausible.
-    if type(t) in (float, np.float64) and (t_prev is None or t > t_prev):
-        for name, value in channels.items():
-            if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (robot_dof,):
-                if value @ value <= _PLAUSIBLE_SQUARED[name]:
-                    continue
-            elif value is None and name == "tau_cmd":
-                continue
-            break
-        else:
-            return None
+    # Fast path for the common case (float arrays of the right shape), one compiled check for all values.
+    if type(t) in (float, np.float64) and (t_prev is None or t > t_prev) and _fast_ok(robot_dof, channels):
+        return None
     if not isinstance(t, (int, float, np.floating, np.integer)) or not math.isfinite(float(t)):
         return f"time stamp t is not a finite number ({t!r})"
     if t_prev is not None and float(t) <= t_prev:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bdob_gym.detectors import kernels
 from bdob_gym.detectors.base import Detector, Recording
 from bdob_gym.detectors.filters import LowPass1, _positive, check_lowpass
 from bdob_gym.detectors.residual import Increment
@@ -70,12 +71,12 @@ class DOB(Detector):
 
     def _init(self, t, q, dq, tau, terms) -> np.ndarray:
         self.increment.init(dq, None)
-        self.d = np.array(self.increment.steady(dq, tau, None), dtype=float)
-        return self.d.copy()
+        self.state = self.increment.packed(self.filter, self.increment.steady(dq, tau, None))
+        return self.state[kernels.Y].copy()
 
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms) -> np.ndarray:
-        self.increment.step_lowpass(dt, dq, tau, None, self.filter, self.d)
-        return self.d.copy()
+        self.increment.step_packed(self.state, dt, dq, tau, None)
+        return self.state[kernels.Y].copy()
 
     def _run(self, rec: Recording, terms: TermsBatch | None, start: int, stop: int) -> np.ndarray:
         dt = float(rec.t[start + 1] - rec.t[start])

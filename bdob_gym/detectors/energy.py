@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bdob_gym.detectors import kernels
 from bdob_gym.detectors.base import Detector, Recording
 from bdob_gym.detectors.filters import LowPass1, check_lowpass
 from bdob_gym.detectors.residual import quadrature_run
@@ -53,23 +54,23 @@ class EnergyObserver(Detector):
         self.r = np.zeros(1)
 
     def _init(self, t, q, dq, tau, terms: NominalTerms) -> np.ndarray:
-        self.E, self.q = 0.5 * float(terms.p @ dq) + terms.potential, q
+        self.E, self.q = 0.5 * float(terms.p @ dq) + terms.potential, np.array(q, dtype=float)
         self.g, self.dt_prev = [float(dq @ terms.friction)], None
         # steady state (q'' = 0): the power of the static residual, q'^T (C q' + G + tau_f - tau)
         self.r = np.array([float(dq @ (terms.Cdq + terms.G + terms.friction - tau))])
         return self.r
 
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms: NominalTerms) -> np.ndarray:
-        E = 0.5 * float(terms.p @ dq) + terms.potential
-        g = float(dq @ terms.friction)
+        kinetic, g, work = kernels.energy_terms(terms.p, dq, terms.friction, tau, q, self.q)  # self.q <- q
+        E = 0.5 * kinetic + terms.potential
         hist = self.g
         if len(hist) >= 2 and self.dt_prev is not None and abs(dt - self.dt_prev) <= 1e-9 * dt:
             c = dt / 12.0
             friction_work = (5.0 * c) * g + (8.0 * c) * hist[-1] - c * hist[-2]  # as `quadrature_step`
         else:
             friction_work = (0.5 * dt) * (g + hist[-1])
-        u = E - self.E - (float(tau @ (q - self.q)) - friction_work)
-        self.E, self.q, self.dt_prev, self.g = E, q, dt, [hist[-1], g]
+        u = E - self.E - (work - friction_work)
+        self.E, self.dt_prev, self.g = E, dt, [hist[-1], g]
         a = float(self.filter.pole(dt)[0])
         self.r = np.array([a * self.r[0] + (1.0 - a) * (u / dt)])
         return self.r

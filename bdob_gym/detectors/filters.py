@@ -45,7 +45,10 @@ class LowPass1:
 
     def pole(self, dt: float) -> np.ndarray:
         cache = self.__dict__.setdefault("_cache", {})
-        if cache.get("dt") != dt:  # the control step rarely changes: compute the pole once per step size
+        cached = cache.get("dt")
+        # The control step rarely changes: compute the pole once per step size (time stamps differ in the
+        # last bits from one step to the next, which must not count as a change).
+        if cached is None or abs(dt - cached) > 1e-12 * dt:
             gain = np.asarray(self.gain, dtype=float)
             a = np.exp(-gain * dt) if self.method == "exact" else 1.0 - gain * dt
             cache.update(dt=dt, a=np.ascontiguousarray(a), b=np.ascontiguousarray(1.0 - a))

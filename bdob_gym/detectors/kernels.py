@@ -78,11 +78,61 @@ def exceeds(signal, thresholds):  # pragma: no cover - compiled
     return False
 
 
+# Packed state of a residual with a first-order low-pass, one row per quantity (numba's dispatch costs
+# about 0.1 us per argument, so the state travels as one array): p_prev, h1, h2, u, y, a, b, inertia.
+P_PREV, H1, H2, U_ROW, Y, A, B, INERTIA = range(8)
+STATE_ROWS = 8
+
+
 @njit(cache=True)
-def residual_lowpass(momentum, p, p_prev, ctdq, g, fr, h1, h2, am3, inertia, dq, dt, tau, u, y, a, b):
-    """`momentum_increment` (``momentum``) or `dob_increment`, then `lowpass` on y: one call a step."""
-    if momentum:  # pragma: no cover - compiled
-        momentum_increment(p, p_prev, ctdq, g, fr, h1, h2, am3, dt, tau, u)
-    else:
-        dob_increment(inertia, dq, p_prev, dt, tau, u)
-    lowpass(y, u, dt, a, b)
+def momentum_lowpass(p, ctdq, g, fr, tau, S, dt, am3):  # pragma: no cover - compiled
+    """`momentum_increment` then `lowpass` on the packed state S; returns sum(y^2) (NaN/inf if broken)."""
+    momentum_increment(p, S[P_PREV], ctdq, g, fr, S[H1], S[H2], am3, dt, tau, S[U_ROW])
+    lowpass(S[Y], S[U_ROW], dt, S[A], S[B])
+    total = 0.0
+    for i in range(S.shape[1]):
+        total += S[Y, i] * S[Y, i]
+    return total
+
+
+@njit(cache=True)
+def dob_lowpass(dq, tau, S, dt):  # pragma: no cover - compiled
+    """`dob_increment` then `lowpass` on the packed state S; returns sum(y^2)."""
+    dob_increment(S[INERTIA], dq, S[P_PREV], dt, tau, S[U_ROW])
+    lowpass(S[Y], S[U_ROW], dt, S[A], S[B])
+    total = 0.0
+    for i in range(S.shape[1]):
+        total += S[Y, i] * S[Y, i]
+    return total
+
+
+@njit(cache=True)
+def band_highpass(H, S, dq, V, U, dt):  # pragma: no cover - compiled
+    """`highpass` of the low-pass output S[Y] into H[0] (H[1]: previous input); returns sum(H[0]^2)."""
+    highpass(H[0], S[Y], H[1], dq, V, U, dt)
+    total = 0.0
+    for i in range(H.shape[1]):
+        total += H[0, i] * H[0, i]
+    return total
+
+
+@njit(cache=True)
+def energy_terms(p, dq, fr, tau, q, q_prev):  # pragma: no cover - compiled
+    """(p . q', q' . tau_f, tau . (q - q_prev)) for the energy observer; updates q_prev = q."""
+    kinetic = friction = work = 0.0
+    for i in range(dq.shape[0]):
+        kinetic += p[i] * dq[i]
+        friction += dq[i] * fr[i]
+        work += tau[i] * (q[i] - q_prev[i])
+        q_prev[i] = q[i]
+    return kinetic, friction, work
+
+
+@njit(cache=True)
+def plausible(q, dq, tau, tau_cmd):  # pragma: no cover - compiled
+    """Every element finite and within the bounds of `bdob_gym.detectors.base.PLAUSIBLE` (NaN fails every
+    comparison, so it is caught too)."""
+    for i in range(q.shape[0]):
+        if not (abs(q[i]) <= 1e3 and abs(dq[i]) <= 1e3 and abs(tau[i]) <= 1e5 and abs(tau_cmd[i]) <= 1e5):
+            return False
+    return True

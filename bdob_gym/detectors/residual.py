@@ -91,36 +91,26 @@ class Increment:
         self._dt, self._history = dt, 2
         return self._u
 
-    def step_lowpass(self, dt: float, dq, tau, terms, lowpass, y: np.ndarray) -> None:
-        """`step` and then ``lowpass`` (a `LowPass1`) on ``y``, in place: one compiled call per step."""
-        a = lowpass.pole(dt)
-        b = lowpass._cache["b"]
+    def packed(self, lowpass, y0: np.ndarray) -> np.ndarray:
+        """A packed state (`bdob_gym.detectors.kernels`) continuing this increment's state, with the
+        low-pass output starting at ``y0``; use it with `step_packed`."""
+        S = np.zeros((kernels.STATE_ROWS, len(self.inertia)))
+        S[kernels.P_PREV], S[kernels.H1], S[kernels.H2] = self._p, self._h1, self._h2
+        S[kernels.Y], S[kernels.INERTIA] = y0, self.inertia
+        self._lowpass, self._ab_dt = lowpass, None
+        return S
+
+    def step_packed(self, S: np.ndarray, dt: float, dq, tau, terms) -> float:
+        """One compiled call: the increment and the low-pass on the packed state; returns sum(y^2)."""
+        if self._ab_dt is None or abs(dt - self._ab_dt) > 1e-12 * dt:
+            S[kernels.A] = self._lowpass.pole(dt)
+            S[kernels.B] = self._lowpass._cache["b"]
+            self._ab_dt = dt
         if self.base == "dob":
-            kernels.residual_lowpass(
-                False, dq, self._p, dq, dq, dq, dq, dq, False, self.inertia, dq, dt, tau, self._u, y, a, b
-            )
-            return
+            return kernels.dob_lowpass(dq, tau, S, dt)
         am3 = self._history >= 2 and self._dt is not None and abs(dt - self._dt) <= 1e-9 * dt
-        kernels.residual_lowpass(
-            True,
-            terms.p,
-            self._p,
-            terms.CTdq,
-            terms.G,
-            terms.friction,
-            self._h1,
-            self._h2,
-            am3,
-            self.inertia,
-            dq,
-            dt,
-            tau,
-            self._u,
-            y,
-            a,
-            b,
-        )
         self._dt, self._history = dt, 2
+        return kernels.momentum_lowpass(terms.p, terms.CTdq, terms.G, terms.friction, tau, S, dt, am3)
 
     def run(self, dq: np.ndarray, tau: np.ndarray, terms: TermsBatch | None, dt: float) -> np.ndarray:
         """u_1..u_{T-1} of a uniformly sampled segment (rows 0..T-1, row 0 initialises)."""

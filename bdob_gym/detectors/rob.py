@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bdob_gym.detectors import kernels
 from bdob_gym.detectors.base import Detector, Recording
 from bdob_gym.detectors.filters import LowPass1, check_lowpass
 from bdob_gym.detectors.residual import Increment, slice_terms
@@ -54,12 +55,12 @@ class ROB(Detector):
 
     def _init(self, t, q, dq, tau, terms: NominalTerms) -> np.ndarray:
         self.increment.init(dq, terms)
-        self.r = np.array(self.increment.steady(dq, tau, terms), dtype=float)
-        return self.r.copy()
+        self.state = self.increment.packed(self.filter, self.increment.steady(dq, tau, terms))
+        return self.state[kernels.Y].copy()
 
     def _step(self, t, dt, q, dq, tau, tau_cmd, terms: NominalTerms) -> np.ndarray:
-        self.increment.step_lowpass(dt, dq, tau, terms, self.filter, self.r)
-        return self.r.copy()
+        self.increment.step_packed(self.state, dt, dq, tau, terms)
+        return self.state[kernels.Y].copy()
 
     def _run(self, rec: Recording, terms: TermsBatch, start: int, stop: int) -> np.ndarray:
         dt = float(rec.t[start + 1] - rec.t[start])
