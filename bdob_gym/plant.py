@@ -22,6 +22,7 @@ import numpy as np
 
 from bdob_gym.model_error import CatalogueValues, ModelError
 from bdob_gym.nominal import COULOMB_VELOCITY, coulomb_friction
+from bdob_gym.plant_kernels import coulomb_midpoint
 from bdob_gym.robots.scene import Scene
 
 _CONTACT_TYPES = (
@@ -53,9 +54,9 @@ class Plant:
         self._efc = np.zeros(0)
         self._qfrc = np.zeros(self.model.nv)
         self._wrench = np.zeros(6)
-        self._buffer = np.zeros(len(self._dofs))
         self._slot_geoms = {slot.geom_id for slot in scene.slots}
         self.peak_contact_force = 0.0
+        self._xfrc_set = False
         self._bind_views()
 
     def _bind_views(self) -> None:
@@ -98,6 +99,7 @@ class Plant:
     def reset(self, q: np.ndarray, dq: np.ndarray | None = None) -> None:
         """Start at joint positions ``q`` (rad) and speeds ``dq`` (rad/s)."""
         mujoco.mj_resetData(self.model, self.data)
+        self._xfrc_set = False
         self.data.qpos[self._qpos] = q
         self.data.qvel[self._dofs] = 0.0 if dq is None else dq
         self.tau_J[:] = 0.0
@@ -127,20 +129,20 @@ class Plant:
         data.ctrl[self.scene.actuator_ids] = tau
         half_h = 0.5 * model.opt.timestep
         self.peak_contact_force = 0.0
-        qvel, qacc, applied, buffer = self._qvel, self._qacc, self._applied, self._buffer
+        qvel, qacc, applied = self._qvel, self._qacc, self._applied
         coulomb = -self.coulomb
         frictionless = not np.any(coulomb)
         if frictionless:
             applied[:] = 0.0
+        midpoint = half_h / COULOMB_VELOCITY
         for _ in range(n_substeps):
             if not frictionless:
                 # Coulomb friction at the substep's midpoint speed (predicted with the last acceleration),
                 # so that holding it over the substep errs by O(h^2), not O(h). Right after a reset the last
                 # acceleration is that of the unactuated arm, so the first substep uses the current speed.
-                np.multiply(qacc, 0.0 if self._fresh else half_h / COULOMB_VELOCITY, out=buffer)
-                buffer += qvel / COULOMB_VELOCITY
-                np.tanh(buffer, out=buffer)
-                np.multiply(coulomb, buffer, out=applied)
+                coulomb_midpoint(
+                    qvel, qacc, 0.0 if self._fresh else midpoint, COULOMB_VELOCITY, coulomb, applied
+                )
             self._fresh = False
             mujoco.mj_step(model, data)
             if data.ncon:
@@ -180,9 +182,11 @@ class Plant:
     def external_torque(self) -> np.ndarray:
         """True external joint torque tau_ext = sum J^T F over contacts and applied wrenches, N m."""
         model, data = self.model, self.data
+        if not data.ncon and not self._xfrc_set:
+            return np.zeros(len(self._dofs))  # no contact and no applied wrench: nothing external
         qfrc = self._qfrc
         qfrc[:] = 0.0
-        if data.nefc:
+        if data.ncon:
             if self._efc.shape != (data.nefc,):
                 self._efc = np.zeros(data.nefc)
             np.copyto(self._efc, data.efc_force)
@@ -198,6 +202,8 @@ class Plant:
         torque = np.cross(np.asarray(point) - self.data.xipos[body], force)
         self.data.xfrc_applied[body, :3] = force
         self.data.xfrc_applied[body, 3:] = torque
+        self._xfrc_set = True
 
     def clear_forces(self) -> None:
         self.data.xfrc_applied[:] = 0.0
+        self._xfrc_set = False

@@ -5,13 +5,12 @@
 For keti7 and panda (stop-signal environment, 1 ms control, 0.1 ms physics, contacts on):
 - env.step against the same number of raw ``mj_step`` calls on the same compiled model (10 per step);
 - env.reset time.
-Medians of 3 repetitions.
+Fastest of 5 repetitions (the cost without the machine's noise, as ``timeit`` advises).
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import gymnasium as gym
@@ -21,13 +20,14 @@ import bdob_gym  # noqa: F401  (registers the environments)
 from bdob_gym.envs import StopSignalEnv
 
 
-def median(fn, repeats: int = 3) -> float:
+def best(fn, repeats: int = 5) -> float:
+    """Fastest of ``repeats`` runs, s."""
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
         fn()
         times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return min(times)
 
 
 def main() -> None:
@@ -52,9 +52,9 @@ def main() -> None:
             for _ in range(args.steps * substeps):
                 mujoco.mj_step(model, data)
 
-        t_env = median(run_env) / args.steps
-        t_raw = median(run_raw) / args.steps
-        t_reset = median(lambda env=env: [env.reset(seed=s) for s in range(20)]) / 20
+        t_env = best(run_env) / args.steps
+        t_raw = best(run_raw) / args.steps
+        t_reset = best(lambda env=env: [env.reset(seed=s) for s in range(20)]) / 20
         contacts = len(env.events)
         print(
             f"{robot:6s} env.step {t_env * 1e6:6.0f} us   raw physics {t_raw * 1e6:6.0f} us   "
