@@ -28,6 +28,7 @@ from typing import Literal, Protocol
 import numpy as np
 
 from bdob_gym.nominal import NominalTerms
+from bdob_gym.plant_kernels import computed_torque
 from bdob_gym.robots.robot import Robot
 
 
@@ -173,6 +174,7 @@ class Controller:
         self.reference: Trajectory = trajectory
         self.stopped_at: float | None = None
         self._integral = np.zeros(robot.dof)
+        self._tau_max = np.ascontiguousarray(robot.tau_max, dtype=float)
         self._t_last: float | None = None
 
     def reset(self) -> None:
@@ -219,15 +221,30 @@ class Controller:
     def torque(self, t: float, terms: NominalTerms) -> np.ndarray:
         """Commanded joint torque (N m, clipped to the torque limits) at time ``t``."""
         q_ref, dq_ref, ddq_ref = self.reference.sample(t)
-        e, de = q_ref - terms.q, dq_ref - terms.dq
         wn = self.gains.stop_omega_n if self.stopped else self.gains.omega_n
         zeta = self.gains.zeta
         if self.mode == "computed_torque":
-            if self._t_last is not None:
-                self._integral += e * (t - self._t_last)
+            dt_int = 0.0 if self._t_last is None else t - self._t_last
             self._t_last = t
-            v = ddq_ref + 3 * wn * de + 3 * wn * wn * e + wn**3 * self._integral
-            tau = terms.M @ v + terms.Cdq + terms.G + terms.friction
+            tau = np.empty(self.robot.dof)
+            computed_torque(
+                np.asarray(q_ref, dtype=float),
+                np.asarray(dq_ref, dtype=float),
+                np.asarray(ddq_ref, dtype=float),
+                terms.q,
+                terms.dq,
+                terms.M,
+                terms.Cdq,
+                terms.G,
+                terms.friction,
+                self._integral,
+                dt_int,
+                wn,
+                self._tau_max,
+                tau,
+            )
+            return tau
         else:
+            e, de = q_ref - terms.q, dq_ref - terms.dq
             tau = self._diag * (wn * wn * e + 2 * zeta * wn * de) + terms.G
         return np.clip(tau, -self.robot.tau_max, self.robot.tau_max)

@@ -1,9 +1,11 @@
-"""Compiled per-substep work of the plant (numba): the smooth Coulomb friction at the substep midpoint."""
+"""Compiled per-step work of the simulation (numba): the smooth Coulomb friction at the substep midpoint and
+the computed-torque law (the same arithmetic as the numpy forms they replace)."""
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 
@@ -12,3 +14,22 @@ def coulomb_midpoint(qvel, qacc, acc_factor, v_eps, neg_coulomb, applied):  # pr
     """applied = -F_c tanh((q' + acc_factor v_eps q'') / v_eps), in place (acc_factor = h/(2 v_eps) or 0)."""
     for i in range(qvel.shape[0]):
         applied[i] = neg_coulomb[i] * math.tanh(qacc[i] * acc_factor + qvel[i] / v_eps)
+
+
+@njit(cache=True)
+def computed_torque(
+    q_ref, dq_ref, ddq_ref, q, dq, M, cdq, g, fr, integral, dt_int, wn, tau_max, tau
+):  # pragma: no cover
+    """tau = clip(M (q''_ref + 3 wn e' + 3 wn^2 e + wn^3 int e) + C q' + G + tau_f); integral += e dt_int."""
+    n = q.shape[0]
+    v = np.empty(n)
+    for i in range(n):
+        e = q_ref[i] - q[i]
+        integral[i] += e * dt_int
+        v[i] = ddq_ref[i] + 3.0 * wn * (dq_ref[i] - dq[i]) + 3.0 * wn * wn * e + wn**3 * integral[i]
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += M[i, j] * v[j]
+        s += cdq[i] + g[i] + fr[i]
+        tau[i] = min(max(s, -tau_max[i]), tau_max[i])

@@ -206,6 +206,9 @@ class ArmSimulation:
         return Sample(signals=signals, truth=truth, terms=terms)
 
     def _last_finite(self, channel: str, value: np.ndarray) -> np.ndarray:
+        if math.isfinite(value @ value):  # the common case: nothing to replace
+            self._finite[channel] = value
+            return value
         last = self._finite.get(channel)
         if last is None:
             last = np.where(np.isfinite(value), value, 0.0)

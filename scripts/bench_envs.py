@@ -5,7 +5,8 @@
 For keti7 and panda (stop-signal environment, 1 ms control, 0.1 ms physics, contacts on):
 - env.step against the same number of raw ``mj_step`` calls on the same compiled model (10 per step);
 - env.reset time.
-Fastest of 5 repetitions (the cost without the machine's noise, as ``timeit`` advises).
+Fastest of 5 repetitions, the two measurements interleaved (the cost without the machine's noise, as
+``timeit`` advises; this shared machine's timings vary up to 2x between runs).
 """
 
 from __future__ import annotations
@@ -52,8 +53,11 @@ def main() -> None:
             for _ in range(args.steps * substeps):
                 mujoco.mj_step(model, data)
 
-        t_env = best(run_env) / args.steps
-        t_raw = best(run_raw) / args.steps
+        # interleaved, so that both see the same state of the machine; the fastest of each
+        t_env = t_raw = float("inf")
+        for _ in range(5):
+            t_env = min(t_env, best(run_env, repeats=1) / args.steps)
+            t_raw = min(t_raw, best(run_raw, repeats=1) / args.steps)
         t_reset = best(lambda env=env: [env.reset(seed=s) for s in range(20)]) / 20
         contacts = len(env.events)
         print(
