@@ -66,7 +66,7 @@ class EnergyObserver(Detector):
         hist = self.g
         if len(hist) >= 2 and self.dt_prev is not None and abs(dt - self.dt_prev) <= 1e-9 * dt:
             c = dt / 12.0
-            friction_work = (5.0 * c) * g + (8.0 * c) * hist[-1] - c * hist[-2]  # as `quadrature_step`
+            friction_work = (5.0 * c) * g + (8.0 * c) * hist[-1] - c * hist[-2]  # as `quadrature_run`
         else:
             friction_work = (0.5 * dt) * (g + hist[-1])
         u = E - self.E - (work - friction_work)

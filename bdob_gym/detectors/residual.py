@@ -30,17 +30,10 @@ def _h(terms: NominalTerms | TermsBatch) -> np.ndarray:
     return terms.CTdq - terms.G - terms.friction
 
 
-def quadrature_step(h: np.ndarray, hist: list[np.ndarray], dt: float, dt_prev: float | None) -> np.ndarray:
-    """Integral of a sampled signal over the last interval: Adams-Moulton 3 if the last two steps are
-    equal and two past samples exist (``hist`` = [h_{k-2}, h_{k-1}] or [h_{k-1}]), else the trapezoid."""
-    if len(hist) >= 2 and dt_prev is not None and abs(dt - dt_prev) <= 1e-9 * dt:
-        c = dt / 12.0
-        return (5.0 * c) * h + (8.0 * c) * hist[-1] - c * hist[-2]
-    return (0.5 * dt) * (h + hist[-1])
-
-
 def quadrature_run(h: np.ndarray, dt: float) -> np.ndarray:
-    """`quadrature_step` over rows 1..T-1 of a uniformly sampled ``h`` (row 0 starts the history)."""
+    """Integral of a sampled signal over each interval, rows 1..T-1 of a uniformly sampled ``h`` (row 0
+    starts the history): Adams-Moulton 3, dt (5 h_k + 8 h_{k-1} - h_{k-2}) / 12, from the third row on, the
+    trapezoid on the second (the online kernels do the same, `bdob_gym.detectors.kernels`)."""
     quad = (0.5 * dt) * (h[1:] + h[:-1])
     if len(h) > 2:
         c = dt / 12.0
