@@ -84,13 +84,21 @@ def false_alarms_vs_delay(out: Path, table: list[dict]) -> None:
 
 
 def sample_collision(out: Path, rows: list[dict]) -> None:
-    """Re-simulate the first scenario that had a collision and plot every detector around its onset."""
-    candidates = sorted((r for r in rows if r["status"] == "ok" and r["collisions"]), key=lambda r: r["key"])
-    if not candidates:
+    """Re-simulate a scenario with a collision that most detectors detected (the first such, by key) and plot
+    every detector around its onset."""
+    ok = [r for r in rows if r["status"] == "ok" and r["collisions"]]
+    if not ok:
         return
-    scenario = Scenario(**candidates[0]["scenario"])
+    votes: dict[tuple[str, int], int] = {}
+    for r in ok:
+        for i, c in enumerate(r["collisions"]):
+            votes[(r["key"], i)] = votes.get((r["key"], i), 0) + bool(c["detected"])
+    (key, index), _ = max(sorted(votes.items()), key=lambda item: item[1])
+    chosen = next(r for r in ok if r["key"] == key)
+    scenario = Scenario(**chosen["scenario"])
     recorded = episodes.run(scenario)
-    collision = next(c for c in recorded.contacts if c.collision)
+    collision = [c for c in recorded.contacts if c.collision][index]
+    candidates = [chosen]
     robot = catalogue.make(scenario.robot)
     nominal = NominalModel(robot)
     terms = nominal.terms_batch(recorded.recording.q, recorded.recording.dq)
@@ -113,7 +121,7 @@ def sample_collision(out: Path, rows: list[dict]) -> None:
         ax.axhline(th[joint], color="k", ls=":", lw=0.8)
         ax.axhline(-th[joint], color="k", ls=":", lw=0.8, label="threshold")
         ax.axvline(collision.onset, color="r", lw=0.8, label="contact onset")
-        alarm = np.flatnonzero(result.alarm & (t >= collision.onset))
+        alarm = np.flatnonzero(result.alarm & view & (t >= collision.onset))
         if len(alarm):
             ax.axvline(
                 t[alarm[0]],
