@@ -83,6 +83,12 @@ class PointToPoint:
             raise ValueError("waypoints must be finite")
         object.__setattr__(self, "waypoints", w)
         object.__setattr__(self, "_starts", np.concatenate([[0.0], np.cumsum(self.durations)]))
+        # per move: start point, displacement, duration (precomputed: sample() runs every control step)
+        object.__setattr__(
+            self,
+            "_legs",
+            [(w[i], w[(i + 1) % len(w)] - w[i], float(T)) for i, T in enumerate(self.durations)],
+        )
 
     @property
     def period(self) -> float:
@@ -96,11 +102,9 @@ class PointToPoint:
             zero = np.zeros(w.shape[1])
             return w[-1], zero, zero
         leg = min(int(np.searchsorted(starts, t, side="right")) - 1, len(self.durations) - 1)
-        T = self.durations[leg]
-        a, b = w[leg], w[(leg + 1) % len(w)]
+        a, d, T = self._legs[leg]
         x, dx, ddx = quintic((t - starts[leg]) / T)
-        d = b - a
-        return a + x * d, dx / T * d, ddx / T**2 * d
+        return a + x * d, (dx / T) * d, (ddx / T**2) * d
 
 
 @dataclass(frozen=True)

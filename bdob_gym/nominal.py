@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from bdob_gym.plant_kernels import nominal_products
 from bdob_gym.robots.robot import Robot
 
 COULOMB_VELOCITY = 0.05
@@ -140,21 +141,26 @@ class NominalModel:
         import pinocchio as pin
 
         model, data = self.model, self.data
-        q = np.asarray(q, dtype=float)
-        dq = np.asarray(dq, dtype=float)
-        M = self._symmetric(pin.crba(model, data, q))
+        q = np.ascontiguousarray(q, dtype=float)
+        dq = np.ascontiguousarray(dq, dtype=float)
+        n = len(dq)
+        M, p, Cdq, CTdq, friction = np.empty((n, n)), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        upper = pin.crba(model, data, q)  # upper triangle only
         C = np.array(pin.computeCoriolisMatrix(model, data, q, dq))
         G = np.array(pin.computeGeneralizedGravity(model, data, q))
+        nominal_products(
+            upper, C, dq, self.damping, self.coulomb, COULOMB_VELOCITY, M, p, Cdq, CTdq, friction
+        )
         return NominalTerms(
             q=q,
             dq=dq,
             M=M,
             C=C,
             G=G,
-            p=M @ dq,
-            Cdq=C @ dq,
-            CTdq=dq @ C,
-            friction=self.friction(dq),
+            p=p,
+            Cdq=Cdq,
+            CTdq=CTdq,
+            friction=friction,
             potential=float(pin.computePotentialEnergy(model, data, q)),
         )
 

@@ -33,3 +33,25 @@ def computed_torque(
             s += M[i, j] * v[j]
         s += cdq[i] + g[i] + fr[i]
         tau[i] = min(max(s, -tau_max[i]), tau_max[i])
+
+
+@njit(cache=True)
+def nominal_products(M_upper, C, dq, damping, coulomb, v_eps, M, p, cdq, ctdq, fr):  # pragma: no cover
+    """From Pinocchio's upper-triangular M and C: the symmetric M, p = M q', C q', C^T q' and the nominal
+    friction D q' + F_c tanh(q'/v_eps), into the output arrays."""
+    n = dq.shape[0]
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = M_upper[i, j] if j >= i else M_upper[j, i]
+    for i in range(n):
+        s_p = 0.0
+        s_c = 0.0
+        s_t = 0.0
+        for j in range(n):
+            s_p += M[i, j] * dq[j]
+            s_c += C[i, j] * dq[j]
+            s_t += C[j, i] * dq[j]
+        p[i] = s_p
+        cdq[i] = s_c
+        ctdq[i] = s_t
+        fr[i] = damping[i] * dq[i] + coulomb[i] * math.tanh(dq[i] / v_eps)

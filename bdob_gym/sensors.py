@@ -219,7 +219,7 @@ class Sensors:
         out = {"q": q_meas, "dq": dq_meas, "tau": tau}
         if self.faults:
             self._inject(t, out)
-        self._last = {k: v.copy() for k, v in out.items()}
+            self._last = {k: v.copy() for k, v in out.items()}  # what a dropout repeats
         return out
 
     def active_faults(self, t: float) -> list[Fault]:

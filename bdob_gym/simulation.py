@@ -14,7 +14,7 @@ The controller needs finite input: when a sensor fault makes a measurement NaN o
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,8 +30,7 @@ from bdob_gym.robots.scene import build_scene
 from bdob_gym.sensors import Fault, Sensors, SensorSpec
 
 
-@dataclass(frozen=True)
-class Signals:
+class Signals(NamedTuple):
     """What a detector sees at one control step (SI units: s, rad, rad/s, N m)."""
 
     t: float
@@ -42,8 +41,7 @@ class Signals:
     tau_cmd: np.ndarray
 
 
-@dataclass(frozen=True)
-class Truth:
+class Truth(NamedTuple):
     """Ground truth at the same instant, for scoring only."""
 
     q: np.ndarray
@@ -54,8 +52,7 @@ class Truth:
     stopped: bool
 
 
-@dataclass(frozen=True)
-class Sample:
+class Sample(NamedTuple):
     signals: Signals
     truth: Truth
     terms: NominalTerms

@@ -66,8 +66,8 @@ def test_coriolis_matrix_makes_mdot_minus_2c_skew(pair):
         N = m_dot - 2 * nominal.terms(q, dq).C
         assert np.max(np.abs(N + N.T)) < 1e-6 * max(1.0, np.max(np.abs(m_dot)))
         terms = nominal.terms(q, dq)
-        np.testing.assert_allclose(terms.p, terms.M @ dq)
-        np.testing.assert_allclose(terms.CTdq, terms.C.T @ dq)
+        np.testing.assert_allclose(terms.p, terms.M @ dq, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(terms.CTdq, terms.C.T @ dq, rtol=1e-12, atol=1e-12)
 
 
 def test_forward_dynamics_reproduces_the_commanded_acceleration(pair):
