@@ -54,10 +54,6 @@ class LowPass1:
             cache.update(dt=dt, a=np.ascontiguousarray(a), b=np.ascontiguousarray(1.0 - a))
         return cache["a"]
 
-    def step(self, y: np.ndarray, x: np.ndarray, dt: float) -> np.ndarray:
-        a = self.pole(dt)
-        return a * y + self._cache["b"] * x
-
     def step_increment(self, y: np.ndarray, u: np.ndarray, dt: float) -> None:
         """In place, compiled: y = a y + (1 - a) u / dt, for an increment u over the step."""
         a = self.pole(dt)
@@ -106,10 +102,6 @@ class Butterworth2:
 @dataclass(frozen=True)
 class HighPass1:
     """First-order high-pass s / (s + w_c), Tustin, with a per-sample corner w_c (rad/s)."""
-
-    def step(self, y: np.ndarray, x: np.ndarray, x_prev: np.ndarray, corner: float, dt: float) -> np.ndarray:
-        a = corner * dt / 2.0
-        return ((x - x_prev) + (1.0 - a) * y) / (1.0 + a)
 
     def run(self, x: np.ndarray, x0: np.ndarray, y0: np.ndarray, corner: np.ndarray, dt: float) -> np.ndarray:
         """Outputs y_1..y_T for inputs x_1..x_T (rows), corners w_c,1..T, from x_0 and y_0."""

@@ -86,34 +86,22 @@ STATE_ROWS = 8
 
 @njit(cache=True)
 def momentum_lowpass(p, ctdq, g, fr, tau, S, dt, am3):  # pragma: no cover - compiled
-    """`momentum_increment` then `lowpass` on the packed state S; returns sum(y^2) (NaN/inf if broken)."""
+    """`momentum_increment` then `lowpass` on the packed state S."""
     momentum_increment(p, S[P_PREV], ctdq, g, fr, S[H1], S[H2], am3, dt, tau, S[U_ROW])
     lowpass(S[Y], S[U_ROW], dt, S[A], S[B])
-    total = 0.0
-    for i in range(S.shape[1]):
-        total += S[Y, i] * S[Y, i]
-    return total
 
 
 @njit(cache=True)
 def dob_lowpass(dq, tau, S, dt):  # pragma: no cover - compiled
-    """`dob_increment` then `lowpass` on the packed state S; returns sum(y^2)."""
+    """`dob_increment` then `lowpass` on the packed state S."""
     dob_increment(S[INERTIA], dq, S[P_PREV], dt, tau, S[U_ROW])
     lowpass(S[Y], S[U_ROW], dt, S[A], S[B])
-    total = 0.0
-    for i in range(S.shape[1]):
-        total += S[Y, i] * S[Y, i]
-    return total
 
 
 @njit(cache=True)
 def band_highpass(H, S, dq, V, U, dt):  # pragma: no cover - compiled
-    """`highpass` of the low-pass output S[Y] into H[0] (H[1]: previous input); returns sum(H[0]^2)."""
+    """`highpass` of the low-pass output S[Y] into H[0] (H[1]: previous input)."""
     highpass(H[0], S[Y], H[1], dq, V, U, dt)
-    total = 0.0
-    for i in range(H.shape[1]):
-        total += H[0, i] * H[0, i]
-    return total
 
 
 @njit(cache=True)

@@ -93,17 +93,18 @@ class Increment:
         self._lowpass, self._ab_dt = lowpass, None
         return S
 
-    def step_packed(self, S: np.ndarray, dt: float, dq, tau, terms) -> float:
-        """One compiled call: the increment and the low-pass on the packed state; returns sum(y^2)."""
+    def step_packed(self, S: np.ndarray, dt: float, dq, tau, terms) -> None:
+        """One compiled call: the increment and the low-pass on the packed state."""
         if self._ab_dt is None or abs(dt - self._ab_dt) > 1e-12 * dt:
             S[kernels.A] = self._lowpass.pole(dt)
             S[kernels.B] = self._lowpass._cache["b"]
             self._ab_dt = dt
         if self.base == "dob":
-            return kernels.dob_lowpass(dq, tau, S, dt)
+            kernels.dob_lowpass(dq, tau, S, dt)
+            return
         am3 = self._history >= 2 and self._dt is not None and abs(dt - self._dt) <= 1e-9 * dt
         self._dt, self._history = dt, 2
-        return kernels.momentum_lowpass(terms.p, terms.CTdq, terms.G, terms.friction, tau, S, dt, am3)
+        kernels.momentum_lowpass(terms.p, terms.CTdq, terms.G, terms.friction, tau, S, dt, am3)
 
     def run(self, dq: np.ndarray, tau: np.ndarray, terms: TermsBatch | None, dt: float) -> np.ndarray:
         """u_1..u_{T-1} of a uniformly sampled segment (rows 0..T-1, row 0 initialises)."""
