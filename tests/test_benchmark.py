@@ -2,40 +2,15 @@
 
 import json
 
-import numpy as np
 import pandas as pd
 import pytest
 
 from bdob_gym import benchmark
-from bdob_gym.benchmark import matching, report, runner
-from bdob_gym.benchmark.episodes import Contact
+from bdob_gym.benchmark import report, runner
 from bdob_gym.cli import main
 from bdob_gym.detectors.rob import ROB
 
 DETECTORS = ["rob", "bdob"]
-
-
-def contact(onset, end, collision=True):
-    return Contact("transient" if collision else "guide", "hand", "link1", onset, end, 50.0, 280.0, collision)
-
-
-def test_matching_rules():
-    t = np.arange(0, 10, 1e-3)
-    alarm = np.zeros_like(t, dtype=bool)
-    fault = np.zeros_like(alarm)
-    alarm[(t >= 1.005) & (t < 1.2)] = True  # detects the collision at 1.0 with 5 ms delay
-    alarm[(t >= 1.4) & (t < 1.45)] = True  # within refractory of the previous run: merged, not false
-    alarm[(t >= 3.0) & (t < 3.1)] = True  # false alarm
-    alarm[(t >= 5.05) & (t < 5.1)] = True  # during the guiding contact: interaction stop
-    alarm[(t >= 7.0) & (t < 7.01)] = True
-    fault[(t >= 7.0) & (t < 7.01)] = True  # a reported sensor fault: fault stop
-    contacts = (contact(1.0, 1.01), contact(5.0, 5.5, collision=False), contact(8.0, 8.02))
-    m = matching.match(t, alarm, fault, contacts)
-    assert m.detected == (True, False)
-    assert m.delay_ms[0] == pytest.approx(5.0, abs=0.5) and m.delay_ms[1] is None
-    assert (m.false_alarms, m.interaction_stops, m.fault_stops, m.interactions) == (1, 1, 1, 1)
-    assert m.free_windows >= 5 and m.false_windows == 1
-    assert list(matching.alarm_events(t, alarm)) == [1005, 3000, 5050, 7000]
 
 
 @pytest.fixture(scope="module")

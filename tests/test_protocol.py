@@ -1,0 +1,122 @@
+"""The benchmark's protocol rules on constructed cases where the answer is known: matching, observability,
+intervals, paired comparisons and ties, operating points."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from bdob_gym.benchmark import matching, stats
+
+
+@dataclass(frozen=True)
+class Touch:
+    onset: float
+    end: float
+    collision: bool = True
+    base_only: bool = False
+    tau_ext_peak: tuple[float, ...] = (5.0, 1.0)
+
+
+T = np.arange(0, 10, 1e-3)
+
+
+def alarm_between(*spans):
+    alarm = np.zeros_like(T, dtype=bool)
+    for lo, hi in spans:
+        alarm[(T >= lo - 1e-9) & (T < hi - 1e-9)] = True
+    return alarm
+
+
+def test_a_rise_inside_the_window_detects_with_its_delay():
+    m = matching.match(T, alarm_between((1.005, 1.2)), np.zeros_like(T, bool), [Touch(1.0, 1.01)])
+    assert m.detected == (True,) and m.masked == (False,)
+    assert m.delay_ms[0] == pytest.approx(5.0, abs=1e-6)
+    assert m.false_alarms == 0 and m.first_alarm == 1005
+
+
+def test_an_alarm_on_before_the_onset_is_a_false_alarm_and_the_collision_is_masked():
+    m = matching.match(T, alarm_between((0.9, 1.2)), np.zeros_like(T, bool), [Touch(1.0, 1.01)])
+    assert m.detected == (False,) and m.masked == (True,) and m.delay_ms == (None,)
+    assert m.false_alarms == 1
+    # the alarm falls and rises again inside the window: a detection after all
+    m = matching.match(
+        T, alarm_between((0.9, 0.95), (1.03, 1.2)), np.zeros_like(T, bool), [Touch(1.0, 1.01)]
+    )
+    assert m.detected == (True,) and m.masked == (False,)
+    assert m.delay_ms[0] == pytest.approx(30.0, abs=1e-6)
+
+
+def test_false_alarms_interaction_and_fault_stops():
+    alarm = alarm_between((3.0, 3.1), (5.05, 5.1), (7.0, 7.01))
+    fault = alarm_between((7.0, 7.01))
+    contacts = [Touch(1.0, 1.01), Touch(5.0, 5.5, collision=False), Touch(8.0, 8.02)]
+    m = matching.match(T, alarm, fault, contacts)
+    assert m.detected == (False, False)
+    assert (m.false_alarms, m.interaction_stops, m.fault_stops, m.interactions) == (1, 1, 1, 1)
+    assert m.free_windows >= 5 and m.false_windows == 1
+    assert list(matching.alarm_events(T, alarm)) == [3000, 5050, 7000]
+
+
+def test_base_hits_are_excluded_and_unobservable_collisions_are_labelled():
+    assert matching.is_base(Touch(1, 2, base_only=True))
+    assert not matching.is_observable(Touch(1, 2, base_only=True))
+    assert not matching.is_observable(Touch(1, 2, tau_ext_peak=(0.0, 0.01)))
+    assert matching.is_observable(Touch(1, 2, tau_ext_peak=(0.0, -matching.OBSERVABLE_FLOOR_NM)))
+
+
+def test_weighted_median_equals_the_median_of_the_repeated_values():
+    rng = np.random.default_rng(1)
+    values = rng.normal(size=9)
+    episode = np.array([0, 0, 1, 2, 2, 2, 3, 4, 4])
+    weights = rng.integers(0, 4, size=(50, 5)).astype(float)
+    got = stats.weighted_median(weights, values, episode)
+    for w, g in zip(weights, got, strict=True):
+        repeated = np.repeat(values, w[episode].astype(int))
+        assert (np.isnan(g) and not len(repeated)) or g == pytest.approx(np.median(repeated))
+
+
+def test_the_bootstrap_keeps_strata_and_resamples_whole_robots():
+    strata = np.array(["a"] * 6 + ["b"] * 4)
+    clusters = np.array([0, 0, 0, 1, 1, 1, 2, 2, 3, 3])
+    w = stats.resample_weights(strata, clusters, draws=200, seed=3)
+    assert np.all(w[:, :6].sum(axis=1) == 6) and np.all(w[:, 6:].sum(axis=1) == 4)
+    # a draw that never picks robot 0 gives its episodes no weight at all
+    assert np.any(w[:, :3].sum(axis=1) == 0) and np.any(w[:, 3:6].sum(axis=1) == 0)
+
+
+def test_paired_interval_and_tie_marking_on_constructed_rows():
+    """Three detectors on the same 200 episodes with one observable collision each: A detects all, B
+    the same as A except 2 episodes, C half. A and B cannot be separated, B and C can."""
+    episodes = 200
+    rng = np.random.default_rng(0)
+    a = np.ones(episodes)
+    b = a.copy()
+    b[rng.choice(episodes, 2, replace=False)] = 0
+    c = (np.arange(episodes) % 2).astype(float)
+    w = stats.resample_weights(np.zeros(episodes), np.arange(episodes), draws=1000, seed=0)
+    den = np.ones(episodes)
+    draws = {name: stats.ratio(w, x, den) for name, x in {"A": a, "B": b, "C": c}.items()}
+    ties = stats.mark_ties(["A", "B", "C"], draws)
+    assert ties["A"]["tied"] is False and ties["A"]["vs"] is None
+    assert ties["B"]["tied"] is True  # 1 % apart: the interval of the difference holds 0
+    assert ties["C"]["tied"] is False
+    low, high = ties["C"]["difference_ci"]
+    assert 0.4 < low < 0.5 < high < 0.6  # B - C = 0.49
+    # an unpaired comparison of A and B would say the same; a wrong direction flips the verdict
+    assert stats.mark_ties(["C", "A"], draws, higher_is_better=False)["A"]["tied"] is False
+
+
+def test_the_scale_for_a_budget_is_the_smallest_that_meets_it():
+    scales = [0.5, 1.0, 2.0, 4.0]
+    assert stats.scale_for_budget(scales, [50, 9, 1, 0], 1.0, 10.0) == (1.0, True)
+    assert stats.scale_for_budget(scales, [50, 9, 1, 0], 1.0, 1.0) == (2.0, True)
+    assert stats.scale_for_budget(scales, [50, 40, 30, 20], 1.0, 1.0) == (4.0, False)
+    with pytest.raises(ValueError, match="free_hours"):
+        stats.scale_for_budget(scales, [0, 0, 0, 0], 0.0, 1.0)
+
+
+def test_partial_auc():
+    assert stats.partial_auc([0.0], [1.0], 10.0) == pytest.approx(1.0)
+    # detection 0.5 from 5 per hour on: the area is half of the second half
+    assert stats.partial_auc([20.0, 5.0], [1.0, 0.5], 10.0) == pytest.approx(0.25, abs=1e-3)
