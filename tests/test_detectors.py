@@ -223,3 +223,35 @@ def test_calibration_sets_thresholds_above_the_collision_free_peak(keti7_exact):
         calibrate(det, [])
     with pytest.raises(ValueError, match="margin"):
         calibrate(det, [rec], margin=-1)
+
+
+def test_torque_threshold_is_distinct_from_rob_and_ships_vendor_thresholds():
+    """The unfiltered direct estimate is not ROB; low-passed at ROB's gain it is (docs/detectors.md)."""
+    from bdob_gym.detectors.torque_threshold import VENDOR_RATIO
+
+    robot = robots.make("panda")
+    sim = ArmSimulation(
+        robot, model_error="moderate", sensors="realistic", trajectory=paper_cycle(robot), horizon_s=6
+    )
+    rec = record(sim, 6000, seed=0)[0]
+    rob = detectors.make("rob", robot).evaluate(rec).signal
+
+    def rel_rms(y):
+        return float(np.sqrt(np.mean((y - rob) ** 2) / np.mean(rob**2)))
+
+    det = detectors.make("torque_threshold", robot)
+    direct = det.evaluate(rec).signal
+    lowpassed = detectors.make("torque_threshold", robot, gain=50.0).evaluate(rec).signal
+    print(
+        f"relative RMS to rob: unfiltered {rel_rms(direct):.4f}, low-passed at K_R {rel_rms(lowpassed):.4f}; "
+        f"peak |y| joint 1: {np.abs(direct[:, 0]).max():.1f} N m, rob {np.abs(rob[:, 0]).max():.1f} N m"
+    )
+    assert rel_rms(direct) > 1.0
+    assert rel_rms(lowpassed) < 0.005
+    assert VENDOR_RATIO == pytest.approx(118 / 384)
+    assert not type(det).calibrated and detectors.detector_class("rob").calibrated
+    np.testing.assert_allclose(det.thresholds, VENDOR_RATIO * robot.tau_max)
+    explicit = detectors.make("torque_threshold", robot, vendor_thresholds=(20, 20, 18, 18, 16, 14, 12))
+    np.testing.assert_allclose(explicit.thresholds, [20, 20, 18, 18, 16, 14, 12])
+    given = detectors.make("torque_threshold", robot, stop=StopRule(thresholds=np.full(7, 1.0)))
+    np.testing.assert_allclose(given.thresholds, 1.0)

@@ -235,6 +235,10 @@ class Detector(ABC):
     Params: ClassVar[type]
     units: ClassVar[str] = "N m"
     needs_terms: ClassVar[bool] = True
+    calibrated: ClassVar[bool] = True
+    """Whether its thresholds are meant to be calibrated on collision-free data (the paper's protocol).
+    False: the detector ships fixed thresholds (its `_default_stop`), as a vendor does; a benchmark keeps
+    them and reports it at that operating point."""
 
     def __init__(
         self,
@@ -258,11 +262,15 @@ class Detector(ABC):
         self._above = 0
         self._live = False
         self._setup()
-        self.stop = stop if stop is not None else StopRule()
+        self.stop = stop if stop is not None else self._default_stop()
 
     # -- to implement -------------------------------------------------------------------------------
     def _setup(self) -> None:  # noqa: B027 - optional hook
         """Validate parameters against the robot and build filter designs (called once)."""
+
+    def _default_stop(self) -> StopRule:
+        """The stop rule without a ``stop`` argument: none (uncalibrated), or a vendor's shipped one."""
+        return StopRule()
 
     @property
     def channels(self) -> int:
