@@ -28,7 +28,7 @@ from typing import Literal, Protocol
 import numpy as np
 
 from bdob_gym.nominal import NominalTerms
-from bdob_gym.plant_kernels import computed_torque
+from bdob_gym.plant_kernels import computed_torque, quintic_sample
 from bdob_gym.robots.robot import Robot
 
 
@@ -47,6 +47,11 @@ class Hold:
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         zero = np.zeros_like(self.q)
         return self.q, zero, zero
+
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        """The hold as a compiled `quintic_sample` reference: one still move from ``q`` to ``q``."""
+        q = np.asarray(self.q, dtype=float)
+        return np.array([q, q]), np.array([0.0, 1.0, 2.0]), np.array([1.0, 1.0]), True
 
 
 def quintic(s: float) -> tuple[float, float, float]:
@@ -83,6 +88,7 @@ class PointToPoint:
             raise ValueError("waypoints must be finite")
         object.__setattr__(self, "waypoints", w)
         object.__setattr__(self, "_starts", np.concatenate([[0.0], np.cumsum(self.durations)]))
+        object.__setattr__(self, "_durations", np.array(self.durations, dtype=float))
         # per move: start point, displacement, duration (precomputed: sample() runs every control step)
         object.__setattr__(
             self,
@@ -95,16 +101,14 @@ class PointToPoint:
         return float(self._starts[-1])
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        w, starts = self.waypoints, self._starts
-        if self.cycle:
-            t = t % self.period
-        elif t >= self.period:
-            zero = np.zeros(w.shape[1])
-            return w[-1], zero, zero
-        leg = min(int(np.searchsorted(starts, t, side="right")) - 1, len(self.durations) - 1)
-        a, d, T = self._legs[leg]
-        x, dx, ddx = quintic((t - starts[leg]) / T)
-        return a + x * d, (dx / T) * d, (ddx / T**2) * d
+        n = self.waypoints.shape[1]
+        q, dq, ddq = np.empty(n), np.empty(n), np.empty(n)
+        quintic_sample(self.waypoints, self._starts, self._durations, self.cycle, float(t), q, dq, ddq)
+        return q, dq, ddq
+
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        """(waypoints, starts, durations, cycle): what the compiled `quintic_sample` needs."""
+        return self.waypoints, self._starts, self._durations, self.cycle
 
 
 @dataclass(frozen=True)

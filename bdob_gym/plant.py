@@ -25,6 +25,7 @@ from bdob_gym.nominal import COULOMB_VELOCITY, coulomb_friction
 from bdob_gym.plant_kernels import coulomb_midpoint
 from bdob_gym.robots.scene import Scene
 
+DISABLE_CONTACT = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
 _CONTACT_TYPES = (
     mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS,
     mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL,
@@ -58,7 +59,11 @@ class Plant:
         self._wrench = np.zeros(6)
         self._slot_geoms = {slot.geom_id for slot in scene.slots}
         self.peak_contact_force = 0.0
+        self._slot_of_geom = {slot.geom_id: slot for slot in scene.slots}
+        self.reset_contact_log()
         self._xfrc_set = False
+        self.fine_dt = float(self.model.opt.timestep)
+        self.watch = False  # a body part is placed: coarse steps keep collision detection on
         self._bind_views()
 
     def _bind_views(self) -> None:
@@ -69,10 +74,14 @@ class Plant:
         span = slice(int(dofs[0]), int(dofs[0]) + len(dofs))
         self._qvel, self._qacc = self.data.qvel[span], self.data.qacc[span]
         self._applied = self.data.qfrc_applied[span]
+        actuators = np.asarray(self.scene.actuator_ids)
+        if not np.array_equal(actuators, np.arange(actuators[0], actuators[0] + len(actuators))):
+            raise ValueError("robot actuators must occupy contiguous ctrl addresses")
+        self._ctrl = self.data.ctrl[int(actuators[0]) : int(actuators[0]) + len(actuators)]
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for name in ("_qvel", "_qacc", "_applied"):
+        for name in ("_qvel", "_qacc", "_applied", "_ctrl"):
             del state[name]
         return state
 
@@ -128,9 +137,12 @@ class Plant:
         tau = np.clip(tau_cmd, -self.robot.tau_max, self.robot.tau_max)
         self.tau_J[:] = tau
         data, model = self.data, self.model
+        model.opt.timestep = self.fine_dt
+        model.opt.disableflags &= ~DISABLE_CONTACT
         data.ctrl[self.scene.actuator_ids] = tau
         half_h = 0.5 * model.opt.timestep
         self.peak_contact_force = 0.0
+        self.step_impulse = {}
         qvel, qacc, applied = self._qvel, self._qacc, self._applied
         coulomb = -self.coulomb
         frictionless = not np.any(coulomb)
@@ -148,9 +160,89 @@ class Plant:
             self._fresh = False
             mujoco.mj_step(model, data)
             if data.ncon:
-                self.peak_contact_force = max(
-                    self.peak_contact_force, float(np.linalg.norm(self.contact_force()))
+                self._log_contacts(model.opt.timestep)
+        return tau
+
+    def reset_contact_log(self) -> None:
+        """Forget the labels of the last contact (call when a body part is placed)."""
+        self.step_impulse: dict[int, float] = {}
+        self.step_force = np.zeros(3)
+        self.step_point = np.zeros(3)
+        self.approach_speed: float | None = None
+
+    def _log_contacts(self, h: float) -> None:
+        """Labels of one physics step in contact: the peak force, the normal impulse per robot body
+        (``step_impulse``, N s), the force and its point at the step's peak, the approach speed at the first
+        touch (along the normal, m/s)."""
+        model, data = self.model, self.data
+        total, point, weight = np.zeros(3), np.zeros(3), 0.0
+        first = None
+        for i in range(data.ncon):
+            contact = data.contact[i]
+            if contact.efc_address < 0:
+                continue
+            mujoco.mj_contactForce(model, data, i, self._wrench)
+            robot_is_geom1 = contact.geom1 not in self._slot_geoms
+            sign = -1.0 if robot_is_geom1 else 1.0
+            f_n = float(self._wrench[0])
+            total += sign * contact.frame[:3] * f_n
+            point += f_n * contact.pos
+            weight += f_n
+            robot_geom = contact.geom1 if robot_is_geom1 else contact.geom2
+            body = int(model.geom_bodyid[robot_geom])
+            self.step_impulse[body] = self.step_impulse.get(body, 0.0) + f_n * h
+            if first is None:
+                first = (
+                    body,
+                    contact.pos.copy(),
+                    sign * contact.frame[:3],
+                    contact.geom2 if robot_is_geom1 else contact.geom1,
                 )
+        magnitude = float(np.linalg.norm(total))
+        if magnitude > self.peak_contact_force:
+            self.peak_contact_force = magnitude
+            self.step_force = total
+            self.step_point = point / weight if weight > 0 else point
+        if first is not None and self.approach_speed is None:
+            body, pos, push, slot_geom = first
+            slot = self._slot_of_geom[int(slot_geom)]
+            v_part = data.qvel[slot.dof_adr] * data.xaxis[slot.joint_id]
+            mujoco.mj_jac(model, data, self._jacp, None, pos, body)
+            self.approach_speed = float((v_part - self._jacp @ data.qvel) @ push)
+
+    def step_coarse(self, tau_cmd: np.ndarray, dt: float) -> np.ndarray:
+        """One physics step of ``dt`` (the whole control step) with ``tau_cmd`` held, compiled
+        (`bdob_gym.fastpath.coarse_physics`); collision detection is off unless a body part is placed
+        (``watch``). Returns tau_J."""
+        from bdob_gym.fastpath import coarse_physics
+
+        tau = np.clip(tau_cmd, -self.robot.tau_max, self.robot.tau_max)
+        self.tau_J[:] = tau
+        model, data = self.model, self.data
+        model.opt.timestep = dt
+        if self.watch:
+            model.opt.disableflags &= ~DISABLE_CONTACT
+        else:
+            model.opt.disableflags |= DISABLE_CONTACT
+        self.peak_contact_force = 0.0
+        self.step_impulse = {}
+        coulomb = -self.coulomb
+        coarse_physics(
+            model._address,
+            data._address,
+            tau,
+            self._ctrl,
+            self._qvel,
+            self._qacc,
+            self._applied,
+            coulomb,
+            0.0 if self._fresh else 0.5 * dt / COULOMB_VELOCITY,
+            COULOMB_VELOCITY,
+            not np.any(coulomb),
+        )
+        self._fresh = False
+        if data.ncon:
+            self._log_contacts(dt)
         return tau
 
     def contact_force(self) -> np.ndarray:

@@ -1,5 +1,6 @@
 """Compiled per-step work of the simulation (numba): the smooth Coulomb friction at the substep midpoint,
-the computed-torque law (the same arithmetic as the numpy forms they replace) and a finiteness check."""
+the quintic point-to-point reference, the computed-torque law (the same arithmetic as the numpy forms
+they replace) and a finiteness check."""
 
 from __future__ import annotations
 
@@ -67,3 +68,40 @@ def all_finite(a, b):  # pragma: no cover - compiled
         if not math.isfinite(b[i]):
             return False
     return True
+
+
+@njit(cache=True)
+def quintic_sample(waypoints, starts, durations, cycle, t, q, dq, ddq):  # pragma: no cover - compiled
+    """`bdob_gym.control.PointToPoint.sample` into q, dq, ddq (the same arithmetic, operation for
+    operation)."""
+    n_legs = starts.shape[0] - 1
+    n_w = waypoints.shape[0]
+    n = waypoints.shape[1]
+    period = starts[n_legs]
+    if cycle:
+        t = t % period
+    elif t >= period:
+        for i in range(n):
+            q[i] = waypoints[n_w - 1, i]
+            dq[i] = 0.0
+            ddq[i] = 0.0
+        return
+    pos = 0
+    while pos < starts.shape[0] and starts[pos] <= t:  # np.searchsorted(starts, t, side="right")
+        pos += 1
+    leg = min(pos - 1, n_legs - 1)
+    if leg < 0:
+        leg += n_legs
+    T = durations[leg]
+    s = (t - starts[leg]) / T
+    s = min(max(s, 0.0), 1.0)
+    x = s**3.0 * (10 - 15 * s + 6 * s * s)
+    dx = 30 * s * s * (1 - s) ** 2.0
+    ddx = 60 * s * (1 - s) * (1 - 2 * s)
+    b = (leg + 1) % n_w
+    T2 = T**2.0
+    for i in range(n):
+        d = waypoints[b, i] - waypoints[leg, i]
+        q[i] = waypoints[leg, i] + x * d
+        dq[i] = (dx / T) * d
+        ddq[i] = (ddx / T2) * d

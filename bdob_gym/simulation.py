@@ -7,6 +7,12 @@ and ``tau_cmd``, the torque the controller commanded for that same interval (zer
 decision taken on sample k acts on the command for (t_k, t_{k+1}]. Ground truth travels beside the
 signals in `Truth`, for scoring only.
 
+Physics (``physics``): ``"reference"`` takes ``control_dt / physics_dt`` RK4 substeps every control step.
+``"fast"`` takes one RK4 step of the whole control step while no body part is near the arm (``fine`` is
+False; the contact driver sets it), with the controller's nominal terms from a MuJoCo copy of the nominal
+model (`bdob_gym.fastpath`), and the reference substeps while ``fine`` is True. `advance_free` runs many
+free control steps in one compiled call.
+
 The controller needs finite input: when a sensor fault makes a measurement NaN or infinite, the controller
 (not the detector, which must see and report the fault) uses the last finite value of that channel.
 """
@@ -28,6 +34,8 @@ from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
 from bdob_gym.robots.scene import build_scene
 from bdob_gym.sensors import Fault, Sensors, SensorSpec
+
+PHYSICS = ("reference", "fast")
 
 
 class Signals(NamedTuple):
@@ -73,6 +81,8 @@ class ArmSimulation:
         n_body_slots: body-part placeholders in the scene (`bdob_gym.robots.scene`).
         integrator: MuJoCo integrator, ``RK4`` (default; see `bdob_gym.robots.scene.build_scene`),
             ``Euler`` or ``implicitfast``.
+        physics: ``"reference"`` (default: ``physics_dt`` substeps always) or ``"fast"`` (one step per
+            control step away from contacts; see the module docstring).
     """
 
     def __init__(
@@ -90,7 +100,10 @@ class ArmSimulation:
         horizon_s: float = 10.0,
         n_body_slots: int = 1,
         integrator: str = "RK4",
+        physics: str = "reference",
     ) -> None:
+        if physics not in PHYSICS:
+            raise ValueError(f"physics must be one of {', '.join(PHYSICS)}, got {physics!r}")
         self.robot = catalogue.make(robot) if isinstance(robot, str) else robot
         if not isinstance(self.robot, Robot):
             raise ValueError(f"robot must be a Robot or a catalogue name, got {robot!r}")
@@ -124,6 +137,19 @@ class ArmSimulation:
             stop_time_s=stop_time_s,
             M_home=self.nominal.mass_matrix(self.robot.home),
         )
+        self.physics = physics
+        self.fine = False  # fast physics: take the reference substeps in this control step
+        if physics == "fast":
+            from bdob_gym.fastpath import MjNominal
+
+            n = self.robot.dof
+            self.mj_nominal = MjNominal(self.robot)
+            self._cM, self._ch, self._cfr, self._czero = (
+                np.zeros((n, n)),
+                np.zeros(n),
+                np.zeros(n),
+                np.zeros(n),
+            )
         self.model_error: ModelError | None = None
         self.rng = np.random.default_rng(0)
         self.step_index = 0
@@ -177,10 +203,133 @@ class ArmSimulation:
         t, terms = self._sample.signals.t, self._sample.terms
         if stop:
             self.controller.stop(t, terms)
+        if self.physics == "fast" and self.controller.mode == "computed_torque":
+            # the same terms as the compiled free steps use, so both give the same trajectory
+            terms = terms._replace(M=self._cM, Cdq=self._ch, G=self._czero, friction=self._cfr)
         tau_cmd = self.controller.torque(t, terms)
-        self.plant.step(tau_cmd, self.n_substeps)
+        if self.physics == "fast" and not self.fine:
+            self.plant.step_coarse(tau_cmd, self.control_dt)
+        else:
+            self.plant.step(tau_cmd, self.n_substeps)
         self.step_index += 1
         self._sample = self._read(tau_cmd)
+        return self._sample
+
+    def can_advance_free(self) -> bool:
+        """Whether `advance_free` applies now: fast physics, computed torque on a point-to-point task, not
+        stopped, no sensor faults, not right after a reset, no body part placed."""
+        return (
+            self.physics == "fast"
+            and self._sample is not None
+            and not self.fine
+            and not self.plant.watch
+            and not self.plant._fresh
+            and self.controller.mode == "computed_torque"
+            and not self.controller.stopped
+            and not self.sensors.faults
+            and hasattr(self.controller.reference, "kernel_arrays")
+            and np.isfinite(
+                self._sample.signals.q @ self._sample.signals.q
+                + self._sample.signals.dq @ self._sample.signals.dq
+            )
+        )
+
+    def advance_free(self, steps: int, out: dict[str, np.ndarray], row: int) -> Sample:
+        """Take ``steps`` control steps with no contact in compiled code (`bdob_gym.fastpath.free_block`),
+        the same arithmetic as ``steps`` calls of `step` on fast physics; sample ``k`` of the run goes to row
+        ``row + k - 1`` of ``out``'s arrays ``q``, ``dq``, ``tau``, ``tau_cmd`` (measured) and ``true_q``,
+        ``true_dq``. Requires `can_advance_free`."""
+        from bdob_gym.fastpath import DISABLE_CONTACT, free_block
+        from bdob_gym.nominal import COULOMB_VELOCITY
+        from bdob_gym.sensors import NOISE_BLOCK
+
+        plant, sensors, controller, nominal = self.plant, self.sensors, self.controller, self.mj_nominal
+        model, data = plant.model, plant.data
+        model.opt.timestep = self.control_dt
+        model.opt.disableflags |= DISABLE_CONTACT
+        waypoints, starts, durations, cycle = controller.reference.kernel_arrays()
+        wn = controller.gains.omega_n
+        neg_coulomb = -plant.coulomb
+        frictionless = not np.any(neg_coulomb)
+        acc_factor = 0.5 * self.control_dt / COULOMB_VELOCITY
+        q_m = np.array(self._sample.signals.q, dtype=float)
+        dq_m = np.array(self._sample.signals.dq, dtype=float)
+        mode = 0 if sensors._drive else 1
+        t_last = controller._t_last
+        done = 0
+        while done < steps:
+            if sensors._row == NOISE_BLOCK:
+                if sensors._draws:
+                    sensors._rng.standard_normal(out=sensors._noise)
+                sensors._row = 0
+            m = min(steps - done, NOISE_BLOCK - sensors._row)
+            r = row + done
+            t_last = free_block(
+                m,
+                self.step_index + done,
+                self.control_dt,
+                0.0 if t_last is None else t_last,
+                t_last is not None,
+                model._address,
+                data._address,
+                plant._ctrl,
+                data.qpos,
+                plant._qvel,
+                plant._qacc,
+                plant._applied,
+                neg_coulomb,
+                acc_factor,
+                COULOMB_VELOCITY,
+                frictionless,
+                waypoints,
+                starts,
+                durations,
+                cycle,
+                wn,
+                controller._tau_max,
+                controller._integral,
+                *nominal.args,
+                nominal.damping,
+                nominal.coulomb,
+                sensors._noise,
+                sensors._row,
+                sensors._scales,
+                mode,
+                q_m,
+                dq_m,
+                self._cM,
+                self._ch,
+                self._cfr,
+                out["q"][r : r + m],
+                out["dq"][r : r + m],
+                out["tau"][r : r + m],
+                out["tau_cmd"][r : r + m],
+                out["true_q"][r : r + m],
+                out["true_dq"][r : r + m],
+            )
+            sensors._row += m
+            done += m
+        controller._t_last = t_last
+        last = row + steps - 1
+        tau_cmd = out["tau_cmd"][last].copy()
+        plant.tau_J[:] = tau_cmd
+        plant.peak_contact_force = 0.0
+        self.step_index += steps
+        q_meas, dq_meas, tau_meas = out["q"][last].copy(), out["dq"][last].copy(), out["tau"][last].copy()
+        sensors._q_prev = q_meas
+        self._finite = {"q": q_meas, "dq": dq_meas}
+        signals = Signals(
+            t=self.time, dt=self.control_dt, q=q_meas, dq=dq_meas, tau=tau_meas, tau_cmd=tau_cmd
+        )
+        truth = Truth(
+            q=plant.q,
+            dq=plant.dq,
+            tau_J=tau_cmd.copy(),
+            tau_ext=np.zeros(self.robot.dof),
+            faults=(),
+            stopped=False,
+        )
+        self._sample = Sample(signals=signals, truth=truth, terms=self.nominal.terms(q_meas, dq_meas))
         return self._sample
 
     def _read(self, tau_cmd: np.ndarray) -> Sample:
@@ -190,6 +339,8 @@ class ArmSimulation:
         meas = self.sensors.read(t, q, dq, plant.tau_J)
         q_c, dq_c = self._last_finite("q", meas["q"]), self._last_finite("dq", meas["dq"])
         terms = self.nominal.terms(q_c, dq_c)
+        if self.physics == "fast":
+            self.mj_nominal.terms(q_c, dq_c, self._cM, self._ch, self._cfr)
         signals = Signals(
             t=t, dt=self.control_dt, q=meas["q"], dq=meas["dq"], tau=meas["tau"], tau_cmd=tau_cmd
         )

@@ -4,6 +4,7 @@ simulate."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -32,7 +33,7 @@ def contact_spec(name: str) -> ContactSpec:
     return spec
 
 
-def make_env(scenario: Scenario) -> StopSignalEnv:
+def make_env(scenario: Scenario, physics: str = "fast") -> StopSignalEnv:
     return StopSignalEnv(
         scenario.robot,
         task=scenario.task,
@@ -42,12 +43,23 @@ def make_env(scenario: Scenario) -> StopSignalEnv:
         contacts=contact_spec(scenario.contacts),
         default_steps=round(scenario.duration_s / 1e-3),
         hold_after_stop_s=math.inf,  # a stopped arm stays in the episode: later contacts still count
+        physics=physics,
     )
 
 
 @dataclass(frozen=True)
 class Contact:
-    """One contact as it happened: ``onset``/``end`` (s, first and last touch), ``peak_force`` (N)."""
+    """One contact as the physics made it (ground truth, for scoring only).
+
+    ``onset``/``end``: s, first and last control step with force; ``peak_force``: N; ``limit``: the ISO/TS
+    15066 limit of ``region`` (transient or quasi-static), N; ``intended_link``: the link the generator aimed
+    at; ``link``: the robot body that took the largest share of the normal impulse (``"base"`` for a body
+    that no joint moves); ``bodies``: every robot body that took force; ``base_only``: all force went into
+    bodies that no joint moves; ``tau_ext_peak``: per joint max |tau_ext| over the contact, N m; ``speed``:
+    relative approach speed along the normal at the first touch, m/s; ``force_t``/``force_n``: per control
+    step from onset to end, the time (s) and the peak force over its physics steps (N); ``impulse_ns``: N s;
+    ``point``/``force``: the contact point (m) and the force on the arm (N, world frame) at each step's
+    peak, (k, 3)."""
 
     kind: str
     region: str
@@ -57,16 +69,28 @@ class Contact:
     peak_force: float
     limit: float
     collision: bool
+    intended_link: str = ""
+    bodies: tuple[str, ...] = ()
+    base_only: bool = False
+    tau_ext_peak: tuple[float, ...] = ()
+    speed: float = float("nan")
+    force_t: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0), repr=False, compare=False)
+    force_n: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0), repr=False, compare=False)
+    impulse_ns: float = 0.0
+    point: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)), repr=False, compare=False)
+    force: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)), repr=False, compare=False)
 
 
 @dataclass(frozen=True)
 class Episode:
-    """An episode's signals (what detectors see) and its ground truth (for scoring only)."""
+    """An episode's signals (what detectors see) and its ground truth (for scoring only): ``tau_ext``
+    (T, n), the true external joint torque at every sample, N m."""
 
     recording: Recording
     contacts: tuple[Contact, ...]
     sensor_fault: np.ndarray  # (T,) bool: a sensor fault acts at the sample
     stop_time: float | None
+    tau_ext: np.ndarray | None = None
 
 
 ROBOSUITE_PREFIX = "robosuite/"
@@ -83,74 +107,206 @@ def robot_and_nominal(scenario: Scenario) -> tuple[Robot, NominalModel]:
     return robot, NominalModel(robot)
 
 
-def run(scenario: Scenario, policy: DetectorPolicy | None = None) -> Episode:
-    """Run ``scenario``; with ``policy`` its detector stops the arm (closed loop)."""
+def run(scenario: Scenario, policy: DetectorPolicy | None = None, physics: str = "fast") -> Episode:
+    """Run ``scenario``; with ``policy`` its detector stops the arm (closed loop). ``physics``: ``"fast"``
+    (coarse steps away from contacts, compiled) or ``"reference"`` (fine steps throughout)."""
     if scenario.task.startswith(ROBOSUITE_PREFIX):  # recorded at robosuite's physics rate
         from bdob_gym.integrations.robosuite import bench
 
         return bench.run(scenario, None if policy is None else policy.detector)
-    env = make_env(scenario)
+    env = make_env(scenario, physics)
     episode = run_env(env, scenario.seed, scenario.plant_seed, policy)
     env.close()
     return episode
 
 
+class _Recorder:
+    """The arrays of one episode and the labels of its contacts, filled step by step."""
+
+    def __init__(self, env: StopSignalEnv, steps: int) -> None:
+        n = env.robot.dof
+        self.env, self.n = env, n
+        self.t = np.arange(steps + 1) * env.sim.control_dt
+        self.arrays = {
+            k: np.zeros((steps + 1, n)) for k in ("q", "dq", "tau", "tau_cmd", "true_q", "true_dq")
+        }
+        self.tau_ext = np.zeros((steps + 1, n))
+        self.fault = np.zeros(steps + 1, dtype=bool)
+        self.touching: dict[int, dict] = {}
+
+    def store(self, k: int, obs: np.ndarray, info: dict) -> None:
+        n, a = self.n, self.arrays
+        self.t[k] = info["t"]
+        a["q"][k], a["dq"][k] = obs[:n], obs[n : 2 * n]
+        a["tau"][k], a["tau_cmd"][k] = obs[2 * n : 3 * n], obs[3 * n : 4 * n]
+        self.fault[k] = bool(info["sensor_faults"])
+        self.tau_ext[k] = info["tau_ext"]
+        if not info["contact"]:
+            return
+        active, plant = self.env.driver.active, self.env.sim.plant
+        entry = self.touching.setdefault(
+            id(active),
+            {
+                "active": active,
+                "t": [],
+                "f": [],
+                "point": [],
+                "force": [],
+                "impulse": {},
+                "tau_ext": [],
+                "speed": plant.approach_speed,
+            },
+        )
+        entry["t"].append(info["t"])
+        entry["f"].append(info["contact_force_peak"])
+        entry["point"].append(plant.step_point.copy())
+        entry["force"].append(plant.step_force.copy())
+        entry["tau_ext"].append(np.abs(info["tau_ext"]))
+        for body, impulse in plant.step_impulse.items():
+            entry["impulse"][body] = entry["impulse"].get(body, 0.0) + impulse
+        if entry["speed"] is None:
+            entry["speed"] = plant.approach_speed
+
+    def contacts(self) -> tuple[Contact, ...]:
+        model = self.env.sim.plant.model
+        moving = set(int(b) for b in self.env.sim.scene.link_body_ids)
+
+        def name(body: int) -> str:
+            return model.body(body).name if body in moving else "base"
+
+        out = []
+        for e in sorted(self.touching.values(), key=lambda e: e["t"][0]):
+            event = e["active"].event
+            impulse = e["impulse"]
+            bodies = sorted(impulse, key=lambda b: -impulse[b])
+            speed = e["speed"]
+            out.append(
+                Contact(
+                    kind=event.kind,
+                    region=event.region,
+                    link=name(bodies[0]) if bodies else event.link,
+                    onset=float(e["t"][0]),
+                    end=float(e["t"][-1]),
+                    peak_force=float(max(e["f"])),
+                    limit=REGIONS[event.region].limit(transient=event.kind == "transient"),
+                    collision=event.is_collision,
+                    intended_link=event.link,
+                    bodies=tuple(dict.fromkeys(name(b) for b in bodies)),
+                    base_only=bool(bodies) and all(b not in moving for b in bodies),
+                    tau_ext_peak=tuple(float(v) for v in np.max(e["tau_ext"], axis=0)),
+                    speed=float("nan") if speed is None or event.kind != "transient" else float(speed),
+                    force_t=np.array(e["t"]),
+                    force_n=np.array(e["f"]),
+                    impulse_ns=float(sum(impulse.values())),
+                    point=np.array(e["point"]),
+                    force=np.array(e["force"]),
+                )
+            )
+        return tuple(out)
+
+    def episode(self, end: int, stop_time: float | None) -> Episode:
+        a = self.arrays
+        return Episode(
+            recording=Recording(
+                t=self.t[:end],
+                q=a["q"][:end],
+                dq=a["dq"][:end],
+                tau=a["tau"][:end],
+                tau_cmd=a["tau_cmd"][:end],
+            ),
+            contacts=self.contacts(),
+            sensor_fault=self.fault[:end],
+            stop_time=stop_time,
+            tau_ext=self.tau_ext[:end],
+        )
+
+
 def run_env(
-    env: StopSignalEnv, seed: int, plant_seed: int | None = None, policy: DetectorPolicy | None = None
+    env: StopSignalEnv,
+    seed: int,
+    plant_seed: int | None = None,
+    policy: DetectorPolicy | None = None,
+    *,
+    stop_index: int | None = None,
+    snapshots: dict[int, object] | None = None,
 ) -> Episode:
-    """One episode of ``env`` (its ``default_steps`` long) from ``seed`` on the robot ``plant_seed``."""
+    """One episode of ``env`` (its ``default_steps`` long) from ``seed`` on the robot ``plant_seed``.
+
+    Open loop (no ``policy``), the free stretches between contacts run compiled (`StopSignalEnv.
+    advance_free`). ``stop_index``: stop the arm from the step after that sample on (latched), as a
+    detector whose first alarm is there would. ``snapshots``: keys are sample indices; each value is
+    replaced by a deep copy of (env, recorder) taken right after that sample (for `closed_loops`)."""
     obs, info = env.reset(seed=seed, options={"plant_seed": plant_seed} if plant_seed is not None else None)
     steps = env.default_steps
-    n = env.robot.dof
-    t = np.empty(steps + 1)
-    q, dq, tau, tau_cmd = (np.empty((steps + 1, n)) for _ in range(4))
-    fault = np.zeros(steps + 1, dtype=bool)
-    touching: dict[int, list] = {}
+    rec = _Recorder(env, steps)
+    rec.store(0, obs, info)
     action = policy.reset(obs) if policy is not None else 0
+    return _continue(env, rec, 0, steps, obs, action, policy, stop_index, snapshots)
 
-    def store(k: int, obs: np.ndarray, info: dict) -> None:
-        t[k] = info["t"]
-        q[k], dq[k], tau[k], tau_cmd[k] = obs[:n], obs[n : 2 * n], obs[2 * n : 3 * n], obs[3 * n : 4 * n]
-        fault[k] = bool(info["sensor_faults"])
 
-    store(0, obs, info)
-    for k in range(1, steps + 1):
+def _continue(env, rec, k0, steps, obs, action, policy, stop_index, snapshots) -> Episode:
+    wanted = sorted(snapshots) if snapshots else []
+    k = k0
+    if snapshots is not None and k0 in snapshots and snapshots[k0] is None:
+        snapshots[k0] = copy.deepcopy((env, rec))
+    while k < steps:
+        if policy is None and (stop_index is None or k < stop_index):
+            limit = steps - k
+            if stop_index is not None:
+                limit = min(limit, stop_index - k)
+            for w in wanted:
+                if w > k:
+                    limit = min(limit, w - k)
+                    break
+            m = env.free_steps(limit)
+            if m > 0:
+                env.advance_free(m, rec.arrays, k + 1)
+                k += m
+                rec.t[k - m + 1 : k + 1] = np.arange(k - m + 1, k + 1) * env.sim.control_dt
+                rec.tau_ext[k - m + 1 : k + 1] = 0.0
+                if snapshots is not None and k in snapshots and snapshots[k] is None:
+                    snapshots[k] = copy.deepcopy((env, rec))
+                continue
+        if stop_index is not None and k >= stop_index:
+            action = 1
         obs, _, _, _, info = env.step(action)
-        store(k, obs, info)
-        if info["contact"]:
-            active = env.driver.active
-            key = id(active)
-            entry = touching.setdefault(key, [active, info["t"], info["t"], 0.0])
-            entry[2] = info["t"]
-            entry[3] = max(entry[3], info["contact_force_peak"])
+        k += 1
+        rec.store(k, obs, info)
+        if snapshots is not None and k in snapshots and snapshots[k] is None:
+            snapshots[k] = copy.deepcopy((env, rec))
         if policy is not None:
             action = policy(obs)
-            if env.driver.active is None and not env.driver.events:
-                break  # closed loop: every contact is over, the rest of the episode cannot change its scores
-    contacts = []
-    for active, onset, end, peak in sorted(touching.values(), key=lambda e: e[1]):
-        event = active.event
-        contacts.append(
-            Contact(
-                kind=event.kind,
-                region=event.region,
-                link=event.link,
-                onset=float(onset),
-                end=float(end),
-                peak_force=float(peak),
-                limit=REGIONS[event.region].limit(transient=event.kind == "transient"),
-                collision=event.is_collision,
-            )
-        )
-    end = k + 1
-    return Episode(
-        recording=Recording(t=t[:end], q=q[:end], dq=dq[:end], tau=tau[:end], tau_cmd=tau_cmd[:end]),
-        contacts=tuple(contacts),
-        sensor_fault=fault[:end],
-        stop_time=env._stop_time,
-    )
+        if (policy is not None or (stop_index is not None and k > stop_index)) and (
+            env.driver.active is None and not env.driver.events
+        ):
+            break  # closed loop: every contact is over, the rest of the episode cannot change its scores
+    return rec.episode(k + 1, env._stop_time)
 
 
-def closed_loop(scenario: Scenario, detector: Detector) -> Episode:
+def closed_loop(scenario: Scenario, detector: Detector, physics: str = "fast") -> Episode:
     """The scenario with ``detector`` stopping the arm on its first alarm."""
-    return run(scenario, DetectorPolicy(detector))
+    return run(scenario, DetectorPolicy(detector), physics)
+
+
+def closed_loops(
+    scenario: Scenario, stop_index: dict[str, int | None], physics: str = "fast"
+) -> dict[str, Episode]:
+    """For each name, the episode in which the arm is stopped from the step after sample ``stop_index[name]``
+    on (latched): a detector's closed loop, since its first alarm is the same in open and closed loop.
+    The open loop runs once; each branch continues from a copy of its state at that sample. ``None``: never
+    alarmed, the open-loop episode."""
+    if scenario.task.startswith(ROBOSUITE_PREFIX):
+        raise ValueError("closed_loops runs the bdob-gym environments only")
+    env = make_env(scenario, physics)
+    points = {k for k in stop_index.values() if k is not None}
+    snapshots: dict[int, object] = dict.fromkeys(points)
+    open_loop = run_env(env, scenario.seed, scenario.plant_seed, snapshots=snapshots)
+    out: dict[str, Episode] = {}
+    for name, k in stop_index.items():
+        if k is None or k >= len(open_loop.recording.t) - 1:
+            out[name] = open_loop
+            continue
+        branch_env, branch_rec = copy.deepcopy(snapshots[k])
+        out[name] = _continue(branch_env, branch_rec, k, branch_env.default_steps, None, 1, None, k, None)
+    env.close()
+    return out

@@ -35,6 +35,10 @@ from bdob_gym.plant import Plant
 from bdob_gym.robots.scene import CONTACT_SOLIMP
 
 _D_IMPEDANCE = CONTACT_SOLIMP[0]
+WATCH_M = 0.02
+"""On fast physics, a body part that bounced off the arm is simulated with coarse steps while it is at
+least this far (m) from every robot geom: at the speeds of human contacts (below 2 m/s) no part crosses it
+in one 1 ms step."""
 
 
 @dataclass
@@ -76,10 +80,11 @@ def _quat_x_to(direction: np.ndarray) -> np.ndarray:
 class ContactDriver:
     """Plays a list of contact events in slot ``slot`` of ``plant``'s scene, one at a time."""
 
-    def __init__(self, plant: Plant, slot: int = 0) -> None:
+    def __init__(self, plant: Plant, slot: int = 0, fast: bool = False) -> None:
+        """``fast``: the simulation takes coarse steps away from contacts (pairs report `WATCH_M`)."""
         if not plant.scene.slots:
             raise ValueError("the scene has no body slot: build it with n_body_slots >= 1")
-        self.plant, self.slot = plant, plant.scene.slots[slot]
+        self.plant, self.slot, self.fast = plant, plant.scene.slots[slot], fast
         model = plant.model
         self.link_geoms = {
             model.body(int(model.geom_bodyid[g])).name: [
@@ -117,6 +122,23 @@ class ContactDriver:
                 self._drive(contact, t)
         if self.active is None and self.events and t >= self.events[0].onset:
             self.active = self._place(self.events.pop(0), t)
+
+    def needs_fine(self) -> bool:
+        """Whether the next control step needs the fine reference steps: a body part is placed and it
+        touches or is within `WATCH_M` of the arm, or has not touched yet (a part that bounced off a
+        transient impact and is clear of the arm is simulated with coarse steps)."""
+        contact = self.active
+        if contact is None:
+            return False
+        if contact.event.kind == "transient" and contact.touched_at is not None:
+            if self.plant.peak_contact_force > 0:
+                return True
+            model, data = self.plant.model, self.plant.data
+            return any(
+                mujoco.mj_geomDistance(model, data, g, self.slot.geom_id, WATCH_M, None) < WATCH_M
+                for g in self.slot.pair_geoms
+            )
+        return True
 
     def after_step(self, t: float) -> None:
         """Record the first touch and the peak force of the active contact (call after each control step)."""
@@ -177,6 +199,8 @@ class ContactDriver:
         model.body_mass[slot.body_id] = body.mass
         model.body_inertia[slot.body_id] = 0.4 * body.mass * body.radius**2
         model.pair_solref[list(slot.pair_ids)] = [-body.stiffness / (mu * _D_IMPEDANCE), 0.0]
+        plant.watch = True
+        plant.reset_contact_log()
         # Quasi-static contacts: MuJoCo's soft contact is nearly rigid against a steady load (its static
         # compliance comes from the impedance regulariser, about 1/1000 of the dynamic one at d = 0.999), so
         # the region's compliance goes into the drive spring, in series with what is behind the part.
@@ -248,6 +272,7 @@ class ContactDriver:
 
     def _park(self) -> None:
         model, data, slot = self.plant.model, self.plant.data, self.slot
+        self.plant.watch = False
         data.mocap_pos[slot.mocap_id] = model.body_pos[model.body_parentid[slot.body_id]]
         data.qpos[slot.qpos_adr] = 0.0
         data.qvel[slot.dof_adr] = 0.0

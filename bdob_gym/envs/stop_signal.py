@@ -88,7 +88,9 @@ class StopSignalEnv(gym.Env):
     (``slow``, ``normal``, ``fast``), ``model_error`` (preset or `ModelErrorSpec`), ``sensors`` (preset or
     `SensorSpec`), ``contacts`` (preset, `ContactSpec`, a rate in contacts per second, or ``"off"``),
     ``control_dt``, ``physics_dt``, ``stop_time_s``, ``hold_after_stop_s``, ``w_force``, ``w_false_stop``,
-    ``false_stop_window_s``, ``render_mode`` (``"rgb_array"``), ``render_size``.
+    ``false_stop_window_s``, ``render_mode`` (``"rgb_array"``), ``render_size``, ``physics`` (``"fast"``,
+    the default: one RK4 step per control step while no body part is near the arm, the fine steps from a
+    contact's placement until the part is clear; ``"reference"``: ``physics_dt`` steps throughout).
 
     ## Version history
     * v0: initial release.
@@ -115,6 +117,7 @@ class StopSignalEnv(gym.Env):
         default_steps: int = DEFAULT_STEPS,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (320, 240),
+        physics: str = "fast",
     ) -> None:
         self.robot = catalogue.make(robot) if isinstance(robot, str) else robot
         if task not in tasks.TASKS:
@@ -147,8 +150,9 @@ class StopSignalEnv(gym.Env):
             control_dt=control_dt,
             physics_dt=physics_dt,
             stop_time_s=stop_time_s,
+            physics=physics,
         )
-        self.driver = ContactDriver(self.sim.plant)
+        self.driver = ContactDriver(self.sim.plant, fast=physics == "fast")
         n = self.robot.dof
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(4 * n + 1,), dtype=np.float64)
         self.action_space = spaces.Discrete(2)
@@ -192,6 +196,7 @@ class StopSignalEnv(gym.Env):
         starting_stop = stop and not self.sim.controller.stopped
         t = self._sample.signals.t
         self.driver.before_step(t)
+        self.sim.fine = self.driver.needs_fine()
         sample = self.sim.step(stop=stop)
         self.driver.after_step(sample.signals.t)
         self._sample = sample
@@ -214,6 +219,25 @@ class StopSignalEnv(gym.Env):
         terminated = stop and sample.signals.t - self._stop_time >= self.hold_after_stop_s
         info = self._info(sample, excess, false_stop, interaction_stop)
         return self._observation(sample), float(reward), bool(terminated), False, info
+
+    def free_steps(self, limit: int) -> int:
+        """How many of the next ``limit`` control steps hold no contact event and can run compiled
+        (`advance_free`): 0 unless the simulation allows it."""
+        if self.driver.active is not None or not self.sim.can_advance_free():
+            return 0
+        if not self.driver.events:
+            return limit
+        onset, k, dt = self.driver.events[0].onset, self.sim.step_index, self.sim.control_dt
+        m = 0
+        while m < limit and (k + m) * dt < onset:
+            m += 1
+        return m
+
+    def advance_free(self, steps: int, out: dict[str, np.ndarray], row: int) -> None:
+        """``steps`` control steps with action 0 and no contact, compiled (`ArmSimulation.advance_free`):
+        the same as ``steps`` calls of `step(0)` (``free_steps`` tells how many are allowed); the samples
+        go to ``out`` from ``row`` on."""
+        self._sample = self.sim.advance_free(steps, out, row)
 
     @staticmethod
     def _force_limit(contact) -> float:
