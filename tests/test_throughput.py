@@ -1,0 +1,110 @@
+"""The fast physics path against the fine-step reference: the same nominal model, the same trajectory in
+compiled and stepped form, an exact-model phantom torque below 1 % of the smallest calibrated threshold
+(0.3 N m), transient impact peaks within 5 % of the reference for every body region, and closed loops
+branched from the open loop equal to reruns."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bdob_gym import detectors, robots
+from bdob_gym.benchmark import episodes
+from bdob_gym.benchmark.suites import Scenario
+from bdob_gym.contacts import REGIONS, ContactSpec
+from bdob_gym.envs.stop_signal import StopSignalEnv
+from bdob_gym.fastpath import MjNominal
+from bdob_gym.nominal import NominalModel
+from bdob_gym.simulation import ArmSimulation
+from bdob_gym.tasks import paper_cycle
+from tests.helpers import record
+
+PHANTOM_LIMIT_NM = 3e-3  # 1 % of the smallest calibrated threshold, 0.3 N m
+
+
+@pytest.mark.parametrize("name", ["keti7", "panda"])
+def test_mujoco_nominal_equals_pinocchio(name):
+    robot = robots.make(name)
+    pin, mj = NominalModel(robot), MjNominal(robot)
+    n, rng = robot.dof, np.random.default_rng(0)
+    M, h, fr = np.zeros((n, n)), np.zeros(n), np.zeros(n)
+    for _ in range(5):
+        q, dq = robot.home + rng.uniform(-0.5, 0.5, n), rng.uniform(-1, 1, n)
+        terms = pin.terms(q, dq)
+        mj.terms(q, dq, M, h, fr)
+        np.testing.assert_allclose(M, terms.M, atol=1e-9)
+        np.testing.assert_allclose(h, terms.Cdq + terms.G, atol=1e-9)
+        np.testing.assert_allclose(fr, terms.friction, atol=1e-12)
+
+
+def test_compiled_free_steps_equal_stepping():
+    robot = robots.make("keti7")
+    make = lambda: ArmSimulation(  # noqa: E731
+        robot, trajectory=paper_cycle(robot), physics="fast", sensors="realistic", model_error="paper"
+    )
+    a, b = make(), make()
+    a.reset(3)
+    b.reset(3)
+    a.step()
+    b.step()
+    steps = 600
+    out = {k: np.zeros((steps, robot.dof)) for k in ("q", "dq", "tau", "tau_cmd", "true_q", "true_dq")}
+    last = a.advance_free(steps, out, 0)
+    for k in range(steps):
+        sample = b.step()
+        np.testing.assert_array_equal(out["q"][k], sample.signals.q)
+        np.testing.assert_array_equal(out["tau"][k], sample.signals.tau)
+    np.testing.assert_array_equal(last.signals.dq, sample.signals.dq)
+
+
+@pytest.mark.parametrize("name", ["keti7", "panda"])
+def test_fast_physics_phantom_below_one_percent_of_smallest_threshold(name):
+    robot = robots.make(name)
+    rec = record(ArmSimulation(robot, trajectory=paper_cycle(robot), physics="fast"), 3000)[0]
+    residual = detectors.make("rob", name).evaluate(rec).signal
+    assert np.max(np.abs(residual)) < PHANTOM_LIMIT_NM
+
+
+def _impact_peak(region: str, physics: str) -> float:
+    spec = ContactSpec(onsets=(0.3,), mix={"transient": 1.0}, regions=(region,), run_into_share=0.0)
+    env = StopSignalEnv("keti7", contacts=spec, default_steps=500, physics=physics, hold_after_stop_s=np.inf)
+    episode = episodes.run_env(env, seed=1)
+    assert episode.contacts, f"{region}: no contact"
+    return episode.contacts[0].peak_force
+
+
+@pytest.mark.parametrize("region", sorted(REGIONS))
+def test_transient_peak_within_five_percent_of_reference(region):
+    fast, reference = _impact_peak(region, "fast"), _impact_peak(region, "reference")
+    assert fast == pytest.approx(reference, rel=0.05)
+
+
+def test_closed_loops_equal_reruns_with_the_stop():
+    scenario = Scenario("keti7", "paper_cycle", "normal", "paper", "realistic", "transient", 2.0, 0, 0)
+    stops = {"early": 400, "late": 1200, "never": None}
+    branches = episodes.closed_loops(scenario, stops)
+    for name, k in stops.items():
+        if k is None:
+            rerun = episodes.run(scenario)
+        else:
+            rerun = episodes.run_env(episodes.make_env(scenario), 0, 0, stop_index=k)
+        got = branches[name]
+        assert got.stop_time == rerun.stop_time
+        assert len(got.contacts) == len(rerun.contacts)
+        for c, d in zip(got.contacts, rerun.contacts, strict=True):
+            assert c.peak_force == pytest.approx(d.peak_force, abs=1e-9)
+        np.testing.assert_allclose(got.recording.tau, rerun.recording.tau, atol=1e-9)
+
+
+def test_episode_tau_ext_is_zero_away_from_contacts_and_labels_by_impulse():
+    scenario = Scenario("keti7", "paper_cycle", "normal", "paper", "realistic", "transient", 2.0, 0, 0)
+    episode = episodes.run(scenario)
+    assert episode.tau_ext.shape == episode.recording.q.shape
+    touching = np.zeros(len(episode.recording.t), dtype=bool)
+    for c in episode.contacts:
+        assert c.link in c.bodies and c.impulse_ns > 0
+        assert len(c.force_n) == len(c.force_t) and max(c.force_n) == c.peak_force
+        k0, k1 = round(c.onset / 1e-3), round(c.end / 1e-3)
+        touching[k0 : k1 + 1] = True
+        assert np.max(np.abs(episode.tau_ext[k0 : k1 + 1]), axis=0) == pytest.approx(c.tau_ext_peak)
+    assert not np.any(episode.tau_ext[~touching])
