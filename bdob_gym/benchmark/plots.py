@@ -139,7 +139,41 @@ def sample_collision(out: Path, rows: list[dict]) -> None:
     _save(fig, out / "sample_collision.png")
 
 
+def tradeoff(out: Path, table: list[dict]) -> None:
+    """Detection rate on observable collisions against false alarms per hour (test split) over the
+    threshold-scale sweep, with each detector's operating points (scales chosen on validation)."""
+    rows = [r for r in table if r.get("curve")]
+    if not rows:
+        return
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    for row in rows:
+        curve = sorted(
+            row["curve"], key=lambda p: (p["test_false_alarms_per_hour"], p["test_detection_rate"])
+        )
+        x = [p["test_false_alarms_per_hour"] for p in curve]
+        y = [p["test_detection_rate"] for p in curve]
+        (line,) = ax.plot(x, y, marker=".", ms=4, lw=1, label=row["detector"])
+        for budget, marker in (("1fah", "s"), ("10fah", "o")):
+            px, py = row.get(f"false_alarms_per_hour_at_{budget}"), row.get(f"detection_rate_at_{budget}")
+            if px is not None and py is not None:
+                ax.plot([px], [py], marker=marker, color=line.get_color(), ms=7, mfc="none")
+    for budget in (1.0, 10.0):
+        ax.axvline(budget, color="0.6", ls=":", lw=0.8)
+    ax.set_xscale("symlog", linthresh=1.0)
+    ax.set(
+        xlabel="false alarms per hour of collision-free motion (test)",
+        ylabel="detection rate (observable collisions)",
+        title="Trade-off over threshold scale 0.5x-8x (square: 1/h point, circle: 10/h point)",
+        ylim=(0, 1.02),
+    )
+    ax.set_xlim(left=0.0)
+    ax.title.set_fontsize(8)
+    ax.legend(fontsize=7)
+    _save(fig, out / "tradeoff.png")
+
+
 def write_all(out: Path, rows: list[dict], table: list[dict]) -> None:
+    tradeoff(out, table)
     roc(out, table)
     delays(out, rows, table)
     false_alarms_vs_delay(out, table)

@@ -1,6 +1,10 @@
 """Leaderboard tables and plots from the rows of ``episodes.jsonl``.
 
-Metrics per detector and suite (names as in ``leaderboard.json``):
+Version 1 (suites with a validation split, e.g. ``standard-v1``): the figures of
+`bdob_gym.benchmark.scoring` (operating points at 1 and 10 false alarms per hour chosen on the validation
+split, detection on observable collisions, closed-loop harm, paired intervals and ties, breakdowns).
+
+Version 0 fields, kept beside them for comparison (all collisions, at the calibrated thresholds):
 ``collisions``, ``detected``, ``missed``, ``detection_rate``, ``false_alarms``, ``false_alarms_per_hour``
 (on collision-free time), ``delay_ms_median``, ``delay_ms_p95`` (detected collisions, open-loop replay),
 ``peak_force_n_median`` (closed loop, every collision), ``iso_violation_rate`` (closed loop: collisions whose
@@ -8,10 +12,7 @@ peak force exceeded the body region's ISO/TS 15066 limit), ``interaction_stops``
 raised the alarm), ``fault_stops``, ``us_per_step`` (offline replay, given the nominal terms),
 ``roc_auc`` (area under detection rate against false-positive rate, threshold scales 0.5x..4x, with the
 end points (0, 0) and (1, 1)), ``episodes``, ``failed``, and 95 % bootstrap intervals over episodes
-(``*_ci``).
-
-**Ranking rule**: by ``safety_score = detection_rate * (1 - iso_violation_rate)`` (higher first), ties
-broken by fewer ``false_alarms_per_hour``, then by lower ``delay_ms_median``.
+(``*_ci``); ``safety_score_v0 = detection_rate * (1 - iso_violation_rate)``.
 """
 
 from __future__ import annotations
@@ -24,13 +25,31 @@ from pathlib import Path
 
 import numpy as np
 
+from bdob_gym.benchmark import scoring
 from bdob_gym.benchmark.runner import ROC_SCALES, read_lines, write_atomic
 
+V1_COLUMNS = [
+    "rank",
+    "detector",
+    "tied_with_above",
+    "detection_rate_at_1fah",
+    "detection_rate_at_1fah_ci",
+    "detection_rate_at_10fah",
+    "detection_rate_at_10fah_ci",
+    "delay_ms_median_at_10fah",
+    "delay_ms_median_at_10fah_ci",
+    "false_alarms_per_hour_at_10fah",
+    "false_alarms_per_hour_at_10fah_ci",
+    "pauc_10fah",
+    "safety_score",
+    "safety_score_ci",
+    "us_per_step",
+]
 COLUMNS = [
     "rank",
     "detector",
     "suite",
-    "safety_score",
+    "safety_score_v0",
     "collisions",
     "detected",
     "missed",
@@ -112,7 +131,7 @@ def summarize(rows: list[dict], detector: str, suite: str) -> dict:
     return {
         "detector": detector,
         "suite": suite,
-        "safety_score": safety,
+        "safety_score_v0": safety,
         "collisions": len(collisions),
         "detected": len(detected),
         "missed": len(collisions) - len(detected),
@@ -140,7 +159,7 @@ def summarize(rows: list[dict], detector: str, suite: str) -> dict:
 
 def rank(table: list[dict]) -> list[dict]:
     def key(row):
-        score = row["safety_score"]
+        score = row["safety_score_v0"]
         fa = row["false_alarms_per_hour"]
         delay = row["delay_ms_median"]
         return (
@@ -156,14 +175,63 @@ def rank(table: list[dict]) -> list[dict]:
 
 
 def leaderboard(rows: list[dict]) -> list[dict]:
-    """One ranked row per (suite, detector)."""
-    groups: dict[tuple[str, str], list[dict]] = {}
+    """One ranked row per (suite, detector): version 0 fields on the test episodes, and the version 1
+    figures where the suite has a validation split."""
+    by_suite: dict[str, list[dict]] = {}
     for row in rows:
-        groups.setdefault((row.get("suite", "?"), row["detector"]), []).append(row)
-    table = [
-        summarize(sorted(g, key=lambda r: r["key"]), det, suite) for (suite, det), g in sorted(groups.items())
-    ]
-    return rank(table)
+        by_suite.setdefault(row.get("suite", "?"), []).append(row)
+    table = []
+    for suite, suite_rows in sorted(by_suite.items()):
+        test = [r for r in suite_rows if r.get("split", "test") == "test"]
+        groups: dict[str, list[dict]] = {}
+        for row in test:
+            groups.setdefault(row["detector"], []).append(row)
+        part = [summarize(sorted(g, key=lambda r: r["key"]), det, suite) for det, g in sorted(groups.items())]
+        for row in part:
+            row["calibrated"] = all(r.get("calibrated", True) for r in groups[row["detector"]])
+        v1 = _version1(suite_rows)
+        if v1 is None:
+            table += rank(part)
+            continue
+        draws = {}
+        for row in part:
+            extra = v1["detectors"].get(row["detector"])
+            if extra is None:
+                continue
+            draws[row["detector"]] = extra.pop("draws")
+            row.update(extra)
+        for row in part:
+            row["v1"] = {k: v for k, v in v1.items() if k != "detectors"}
+        table += scoring.rank_v1(part, {d: x["detection_rate_at_10fah"] for d, x in draws.items()})
+    return table
+
+
+def _version1(rows: list[dict]) -> dict | None:
+    """Version-1 figures of one suite, or None without a validation split (or with no usable rows)."""
+    if not any(r.get("split") == "val" for r in rows):
+        return None
+    data = scoring.SuiteData(rows)
+    if not data.test_keys or not data.val_keys:
+        return None
+    detectors, points = {}, {}
+    for det in data.detectors:
+        op = scoring.operating_points(data, det)
+        hm = scoring.harm(data, det)
+        points[det] = op
+        flat: dict = {"draws": {**op.pop("draws"), **hm.pop("draws")}}
+        for name, value in {**op, **hm}.items():
+            if isinstance(value, dict) and set(value) == {"value", "ci"}:
+                flat[name], flat[f"{name}_ci"] = value["value"], value["ci"]
+            else:
+                flat[name] = value
+        flat["draws"] = flat["draws"]
+        detectors[det] = flat
+    return {
+        "detectors": detectors,
+        "counts": scoring.counts(data),
+        "transient_impacts": scoring.transient_impacts(data),
+        "breakdowns": scoring.breakdowns(data, points),
+    }
 
 
 def _fmt(value) -> str:
@@ -178,37 +246,233 @@ def _fmt(value) -> str:
     return str(value)
 
 
+def _cell(row: dict, name: str) -> str:
+    value = row.get(name)
+    ci = row.get(f"{name}_ci")
+    return _fmt(value) + (f" {_fmt(ci)}" if ci is not None and ci != [None, None] else "")
+
+
+def _table_lines(header: list[str], body: list[list[str]]) -> list[str]:
+    return [
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+        *("| " + " | ".join(r) + " |" for r in body),
+    ]
+
+
 def markdown(table: list[dict], title: str) -> str:
-    lines = [f"# {title}", "", "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    for row in table:
-        lines.append("| " + " | ".join(_fmt(row.get(c)) for c in COLUMNS) + " |")
+    """The leaderboard as Markdown: version-1 sections where the table has them, then version 0's."""
+    lines = [f"# {title}", ""]
+    v1_rows = [r for r in table if "detection_rate_at_10fah" in r]
+    if v1_rows:
+        lines += _markdown_v1(v1_rows, table[0].get("v1") if table else None)
+        lines += ["", "## Version 0 fields (all collisions, calibrated thresholds; for comparison)", ""]
+    lines += _table_lines(COLUMNS, [[_fmt(row.get(c)) for c in COLUMNS] for row in table])
     lines += [
         "",
-        "Ranking: by safety_score = detection_rate x (1 - iso_violation_rate), then fewer false alarms "
-        "per hour, then shorter median delay. Event matching: `bdob_gym/benchmark/matching.py`.",
+        "Version 0 ranking: by safety_score_v0 = detection_rate x (1 - iso_violation_rate), then fewer "
+        "false alarms per hour, then shorter median delay. Event matching: `bdob_gym/benchmark/matching.py`.",
     ]
     return "\n".join(lines) + "\n"
 
 
+def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
+    lines = [
+        "Detection rate on observable collisions at two false-alarm budgets (the threshold scale for each "
+        "chosen on the validation split, figures on the test split), median delay and achieved false alarms "
+        "per hour at 10 per hour, partial AUC of the trade-off curve over 0-10 false alarms per hour, and "
+        "the safety score (share of the quasi-static excess impulse above the ISO/TS 15066 limit that the "
+        "stop removed). Brackets: 95 % intervals, bootstrap over physical robots and episodes. "
+        "**Ranking** by detection rate at 10 false alarms per hour; `=` marks a row that the paired "
+        "bootstrap cannot separate from the row above (the interval of the difference holds 0).",
+        "",
+    ]
+    header = [
+        "rank",
+        "detector",
+        "det. rate @1/h",
+        "det. rate @10/h",
+        "vs row above",
+        "delay ms @10/h",
+        "false alarms/h @10/h",
+        "pAUC 0-10/h",
+        "safety score",
+        "scale @1/h, @10/h",
+        "us/step",
+    ]
+    body = []
+    for r in rows:
+        mark = "=" if r.get("tied_with_above") else ""
+        body.append(
+            [
+                f"{r['rank']}{mark}",
+                r["detector"] + ("" if r.get("calibrated", True) else " (fixed thresholds)"),
+                _cell(r, "detection_rate_at_1fah"),
+                _cell(r, "detection_rate_at_10fah"),
+                ""
+                if r.get("difference_to_above_ci") == [None, None]
+                else _fmt(r.get("difference_to_above_ci")),
+                _cell(r, "delay_ms_median_at_10fah"),
+                _cell(r, "false_alarms_per_hour_at_10fah"),
+                _fmt(r.get("pauc_10fah")),
+                _cell(r, "safety_score"),
+                f"{_fmt(r.get('scale_1fah'))}{'' if r.get('budget_met_1fah', True) else ' (not met)'}, "
+                f"{_fmt(r.get('scale_10fah'))}{'' if r.get('budget_met_10fah', True) else ' (not met)'}",
+                _fmt(r.get("us_per_step")),
+            ]
+        )
+    lines += _table_lines(header, body)
+    lines += [
+        "",
+        "### Harm in the closed loop (quasi-static collisions, calibrated thresholds, stop and hold)",
+        "",
+    ]
+    lines += _table_lines(
+        [
+            "detector",
+            "collisions",
+            "force at detection N",
+            "peak after detection N",
+            "time above limit s",
+            "impulse above limit N s",
+        ],
+        [
+            [
+                r["detector"],
+                _fmt(r.get("quasi_static_collisions")),
+                _fmt(r.get("force_at_detection_n_median")),
+                _fmt(r.get("peak_after_detection_n_median")),
+                _fmt(r.get("time_above_limit_s_mean")),
+                _fmt(r.get("impulse_above_limit_ns_mean")),
+            ]
+            for r in rows
+        ],
+    )
+    lines += ["", "Medians of the forces, means of the time and impulse, per collision.", ""]
+    if v1 is None:
+        return lines
+    c = v1["counts"]
+    lines += [
+        "### Collisions (test split, labels from the physics)",
+        "",
+        f"{c['collisions']} collisions in {c['episodes']} episodes, {_fmt(c['free_hours'])} h of "
+        f"collision-free motion; {c['base']} loaded only the fixed base and {c['unobservable']} were "
+        f"unobservable (true peak tau_ext below the floor): both left out, {c['observable']} observable. "
+        f"{_fmt(100 * c['on_intended_link_share'])} % of the non-base collisions landed on the link the "
+        "generator aimed at.",
+        "",
+        "### Transient impacts by speed (open loop; a stop cannot lower a peak that comes before it)",
+        "",
+    ]
+    lines += _table_lines(
+        ["impact speed m/s", "impacts", "peak force N (median)", "share above the transient limit"],
+        [
+            [
+                t["speed_m_s"],
+                _fmt(t["impacts"]),
+                _fmt(t["peak_force_n_median"]),
+                _fmt(t["above_transient_limit_share"]),
+            ]
+            for t in v1["transient_impacts"]
+        ],
+    )
+    detectors = [r["detector"] for r in rows]
+    titles = {
+        "robot": "Which detector on which arm",
+        "model_error": "By model error",
+        "sensors": "By sensors",
+        "kind": "By contact kind",
+        "region": "By body region",
+        "link": "By link actually hit",
+        "tau_ratio": "By true peak tau_ext relative to the threshold",
+    }
+    for factor, heading in titles.items():
+        entries = [b for b in v1["breakdowns"] if b["factor"] == factor]
+        levels = sorted({b["level"] for b in entries}, key=_level_key)
+        lines += ["", f"### {heading} (detection rate at 10 false alarms per hour; collisions)", ""]
+        body = []
+        for level in levels:
+            cells = {b["detector"]: b for b in entries if b["level"] == level}
+            n = next(iter(cells.values()))["collisions"] if cells else 0
+            best = max(
+                (
+                    cells[d]["detection_rate"]
+                    for d in detectors
+                    if d in cells and _finite(cells[d]["detection_rate"])
+                ),
+                default=None,
+            )
+            row = [str(level), str(n)]
+            for d in detectors:
+                b = cells.get(d)
+                text = "-" if b is None else f"{_fmt(b['detection_rate'])} {_fmt(b['detection_rate_ci'])}"
+                if b is not None and best is not None and b["detection_rate"] == best:
+                    text = f"**{text}**"
+                if b is not None and "false_alarms_per_hour" in b:
+                    text += f", {_fmt(b['false_alarms_per_hour'])}/h"
+                row.append(text)
+            body.append(row)
+        lines += _table_lines([factor, "collisions", *detectors], body)
+    lines += ["", "Breakdowns: `breakdown.csv`; trade-off curves: `operating_points.csv`, `tradeoff.png`."]
+    return lines
+
+
+def _finite(value) -> bool:
+    return value is not None and isinstance(value, float) and math.isfinite(value)
+
+
+def _level_key(level: str):
+    try:
+        return (0, float(str(level).split("-")[0].lstrip(">=")), str(level))
+    except ValueError:
+        return (1, 0.0, str(level))
+
+
+def _csv(rows: list[dict], columns: list[str] | None = None) -> str:
+    buffer = io.StringIO()
+    columns = columns or list(dict.fromkeys(k for r in rows for k in r))
+    writer = csv.DictWriter(buffer, fieldnames=columns, extrasaction="ignore")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (json.dumps(v) if isinstance(v, (list, dict)) else v) for k, v in row.items()})
+    return buffer.getvalue()
+
+
 def write(out: Path | str, plots: bool = True) -> list[dict]:
-    """Write ``leaderboard.md``, ``leaderboard.csv``, ``leaderboard.json`` (and PNG plots) into ``out``."""
+    """Write ``leaderboard.md``, ``leaderboard.csv``, ``leaderboard.json`` (and, for version-1 suites,
+    ``breakdown.csv``, ``operating_points.csv``, ``summary.json``; and PNG plots) into ``out``."""
     out = Path(out)
     rows = read_lines(out / "episodes.jsonl")
     if not rows:
         raise ValueError(f"no results in {out / 'episodes.jsonl'}")
     table = leaderboard(rows)
-    clean = [{k: _nan_to_none(v) for k, v in row.items()} for row in table]
-    write_atomic(out / "leaderboard.json", json.dumps(clean, indent=1))
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=COLUMNS, extrasaction="ignore")
-    writer.writeheader()
-    for row in clean:
-        writer.writerow({k: (json.dumps(v) if isinstance(v, list) else v) for k, v in row.items()})
-    write_atomic(out / "leaderboard.csv", buffer.getvalue())
     suites = sorted({row["suite"] for row in table})
-    write_atomic(out / "leaderboard.md", markdown(table, f"bdob-gym leaderboard: {', '.join(suites)}"))
+    text = markdown(table, f"bdob-gym leaderboard: {', '.join(suites)}")
+    v1 = next((r["v1"] for r in table if "v1" in r), None)
+    clean = [{k: _clean(v) for k, v in row.items() if k != "v1"} for row in table]
+    write_atomic(out / "leaderboard.json", json.dumps(clean, indent=1))
+    columns = [*V1_COLUMNS, *(c for c in COLUMNS if c not in V1_COLUMNS)] if v1 else COLUMNS
+    write_atomic(out / "leaderboard.csv", _csv(clean, columns))
+    if v1 is not None:
+        write_atomic(out / "breakdown.csv", _csv([_clean(b) for b in v1["breakdowns"]]))
+        curves = [{"detector": r["detector"], **p} for r in clean for p in r.get("curve", [])]
+        write_atomic(out / "operating_points.csv", _csv([_clean(c) for c in curves]))
+        summary = {"counts": v1["counts"], "transient_impacts": v1["transient_impacts"]}
+        write_atomic(out / "summary.json", json.dumps(_clean(summary), indent=1))
+    write_atomic(out / "leaderboard.md", text)
     if plots:
         from bdob_gym.benchmark import plots as plots_mod
 
-        plots_mod.write_all(out, rows, table)
+        plots_mod.write_all(out, rows, clean)
     return table
+
+
+def _clean(value):
+    """JSON-ready: NaN and inf as None, numpy scalars as Python numbers, recursively."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    return _nan_to_none(value)

@@ -1,13 +1,21 @@
 """The benchmark protocol, its storage and its executors.
 
-1. **Calibrate**: per calibration key, record the collision-free calibration episodes and set every
-   detector's thresholds from them (`bdob_gym.detectors.calibrate`, margin ``CALIBRATION_MARGIN``).
-2. **Record** each test episode once, open-loop (nobody stops the arm).
+Protocol, version 1 (suites of version >= 1; version 0 differed in the calibration and the matching):
+
+1. **Calibrate** as a deployment does: per physical robot and task (calibration key), record a long
+   collision-free run (``Suite.calibration_s``, 60 s in ``standard-v1``) and set every detector's
+   thresholds ``CALIBRATION_MARGIN`` above the peak of its signal. Samples that the detector reports as
+   faults, and the windows of injected sensor faults plus ``FAULT_TAIL_S`` after each, are left out of
+   the peak. A detector that ships fixed thresholds (``Detector.calibrated = False``, the vendor
+   baseline) keeps them.
+2. **Record** each test and validation episode once, open-loop (nobody stops the arm), with the ground
+   truth from the physics (`bdob_gym.benchmark.episodes`).
 3. **Replay** the recording through every detector (offline, vectorised, identical inputs for all) and
-   match alarms to contacts (`bdob_gym.benchmark.matching`), at the calibrated thresholds and at the ROC
-   threshold scales.
-4. **Closed loop**: rerun the episode with each detector stopping the arm; the peak force of every
-   collision, against its body region's limit, gives the force metrics.
+   match alarms to contacts (`bdob_gym.benchmark.matching`) at every threshold scale of ``SCALES``
+   (x the calibrated thresholds): the trade-off curve, and the operating points that the report picks
+   on the validation split.
+4. **Closed loop** at the calibrated thresholds: the episode again with the arm stopped from each
+   detector's first alarm on, for the force after the stop (the harm metrics of `report`).
 
 Storage in the output folder: ``calibration/<key>.json`` (written to a temporary file and renamed) and
 ``episodes.jsonl``, one line per (scenario, detector), appended and fsync'ed as each scenario completes. A
@@ -25,6 +33,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -35,8 +44,17 @@ from bdob_gym.benchmark.suites import Scenario, Suite
 from bdob_gym.detectors.base import StopRule
 
 CALIBRATION_MARGIN = 0.25
+CALIBRATION_FLOOR = 1e-3
+"""Smallest threshold, in the detector's units (guards an all-zero signal)."""
+FAULT_TAIL_S = 3.0
+"""Time after an injected sensor fault during which calibration ignores the signal, s: the filters settle
+(BdDOB's high-pass corner at standstill, U = 2 rad/s, decays by e^-6 in 3 s)."""
+SCALES = tuple(float(2.0 ** (k / 4)) for k in range(-4, 13))
+"""Threshold scales of the trade-off curve: 0.5x to 8x the calibrated thresholds in steps of 2^(1/4)."""
 ROC_SCALES = (0.5, 0.71, 1.0, 1.41, 2.0, 2.83, 4.0)
+"""Version 0's ROC scales (rounded members of ``SCALES``)."""
 EPISODES_FILE = "episodes.jsonl"
+QUASI_STATIC = ("push", "clamp")
 
 
 # -- storage ----------------------------------------------------------------------------------------------
@@ -69,7 +87,20 @@ def read_lines(path: Path, repair: bool = False) -> list[dict]:
     if repair and len(complete) != len(data):
         with open(path, "r+b") as f:
             f.truncate(len(complete))
-    return [json.loads(line) for line in complete.decode().splitlines() if line.strip()]
+    rows, seen = [], {}
+    for number, line in enumerate(complete.decode().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+            unit = (row["key"], row["detector"])
+        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            raise ValueError(f"{path}:{number}: not a result line ({type(exc).__name__}: {exc})") from None
+        if unit in seen:
+            raise ValueError(f"{path}:{number}: duplicate of line {seen[unit]} ({unit[1]} on {unit[0]})")
+        seen[unit] = number
+        rows.append(row)
+    return rows
 
 
 def calibration_path(out: Path, key: str, detector_names: list[str]) -> Path:
@@ -78,24 +109,65 @@ def calibration_path(out: Path, key: str, detector_names: list[str]) -> Path:
 
 
 # -- units of work (pure functions, picklable, run in workers) --
+def calibration_mask(recorded: episodes.Episode) -> np.ndarray:
+    """Samples that calibration may use: outside injected sensor faults and ``FAULT_TAIL_S`` after them."""
+    t, fault = recorded.recording.t, np.asarray(recorded.sensor_fault, dtype=bool)
+    usable = ~fault
+    for end in t[np.flatnonzero(fault[:-1] & ~fault[1:])]:
+        usable &= ~((t > end) & (t <= end + FAULT_TAIL_S))
+    return usable
+
+
+def calibrated_thresholds(det, batches: list[tuple], masks: list[np.ndarray]) -> tuple[np.ndarray, int]:
+    """``CALIBRATION_MARGIN`` above the peak |signal| per channel over the usable samples (``masks``) of
+    collision-free ``batches`` (recording, terms) that the detector does not report as faults; and the
+    number of usable samples it reported as faults."""
+    peak, reported = np.zeros(det.channels), 0
+    for (rec, terms), usable in zip(batches, masks, strict=True):
+        result = det.evaluate(rec, terms)
+        valid = usable & (result.fault == "")
+        reported += int(np.sum(usable & (result.fault != "")))
+        if np.any(valid):
+            peak = np.maximum(peak, np.max(np.abs(result.signal[valid]), axis=0))
+    return np.maximum((1.0 + CALIBRATION_MARGIN) * peak, CALIBRATION_FLOOR), reported
+
+
 def calibrate_key(key: str, scenarios: tuple[Scenario, ...], detector_names: list[str]) -> dict:
     """Thresholds of every detector from the collision-free episodes of one calibration key."""
     robot, nominal = episodes.robot_and_nominal(scenarios[0])
     recorded = [episodes.run(s) for s in scenarios]
     batches = [(e.recording, nominal.terms_batch(e.recording.q, e.recording.dq)) for e in recorded]
-    out: dict = {"key": key, "scenarios": [s.to_dict() for s in scenarios], "thresholds": {}, "errors": {}}
+    masks = [calibration_mask(e) for e in recorded]
+    out: dict = {
+        "key": key,
+        "scenarios": [s.to_dict() for s in scenarios],
+        "seconds": float(sum(e.recording.t[-1] - e.recording.t[0] for e in recorded)),
+        "excluded_injected": int(sum((~m).sum() for m in masks)),
+        "thresholds": {},
+        "excluded_reported": {},
+        "fixed": [],
+        "errors": {},
+    }
     for name in detector_names:
         try:
             det = detectors.make(name, robot, nominal=nominal)
-            rule = detectors.calibrate(det, batches, margin=CALIBRATION_MARGIN)
-            out["thresholds"][name] = rule.thresholds.tolist()
+            if not det.calibrated:
+                if det.stop.thresholds is None:
+                    raise ValueError(f"{name} is not calibrated by the benchmark but has no thresholds")
+                out["thresholds"][name] = np.broadcast_to(det.stop.thresholds, det.channels).tolist()
+                out["fixed"].append(name)
+                continue
+            th, reported = calibrated_thresholds(det, batches, masks)
+            out["thresholds"][name] = th.tolist()
+            out["excluded_reported"][name] = reported
         except Exception as exc:  # a broken detector is recorded, the run goes on
             out["errors"][name] = f"{type(exc).__name__}: {exc}"
     return out
 
 
 def score_scenario(scenario: Scenario, detector_names: list[str], calibration: dict) -> list[dict]:
-    """Record ``scenario`` once, replay it through every detector, then run it closed-loop per detector.
+    """Record ``scenario`` once, replay it through every detector at every threshold scale, then run it
+    closed-loop from each detector's first alarm at the calibrated thresholds.
 
     ``calibration`` is the result of `calibrate_key` for the scenario's calibration key."""
     thresholds, errors = calibration["thresholds"], calibration["errors"]
@@ -105,31 +177,72 @@ def score_scenario(scenario: Scenario, detector_names: list[str], calibration: d
     robot, nominal = episodes.robot_and_nominal(scenario)
     rec = recorded.recording
     terms = nominal.terms_batch(rec.q, rec.dq)
-    rows = []
+    rows: dict[str, dict] = {}
+    first_alarm: dict[str, int | None] = {}
     for name in detector_names:
-        row = {"scenario": scenario.to_dict(), "key": scenario.key, "detector": name, "status": "ok"}
+        row = {
+            "scenario": scenario.to_dict(),
+            "key": scenario.key,
+            "split": scenario.split,
+            "detector": name,
+            "status": "ok",
+            "calibrated": name not in calibration.get("fixed", []),
+        }
         try:
             if name not in thresholds:
                 raise RuntimeError(f"calibration failed: {errors.get(name, 'no thresholds')}")
             th = np.array(thresholds[name])
             det = detectors.make(name, robot, nominal=nominal, stop=StopRule(thresholds=th))
-            row.update(_replay(det, recorded, terms, th))
-            if any(c.collision for c in recorded.contacts):
-                started = time.perf_counter()
-                closed = episodes.closed_loop(
-                    scenario, detectors.make(name, robot, nominal=nominal, stop=StopRule(thresholds=th))
-                )
-                row["closed_loop_s"] = time.perf_counter() - started
-                row["closed"] = _closed(closed)
-            else:
-                row["closed"] = {"stop_time": None, "collisions": []}
+            replay = _replay(det, recorded, terms, th)
+            first_alarm[name] = replay.pop("first_alarm")
+            row.update(replay)
         except Exception as exc:  # recorded as failed on this episode, with its error
             row.update(
                 status="failed", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc(limit=3)
             )
         row["record_s"] = t_record
-        rows.append(row)
-    return rows
+        rows[name] = row
+    collisions = [c for c in recorded.contacts if c.collision]
+    if collisions and first_alarm:
+        started = time.perf_counter()
+        closed = _closed_loops(scenario, first_alarm)
+        elapsed = time.perf_counter() - started
+        for name, episode in closed.items():
+            rows[name]["closed"] = _closed(
+                episode, collisions, rows[name]["collisions"], rec.t, first_alarm[name]
+            )
+            rows[name]["closed_loop_s"] = elapsed / len(closed)
+    for row in rows.values():
+        if row["status"] == "ok" and "closed" not in row:
+            row["closed"] = {"stop_time": None, "collisions": []}
+    return list(rows.values())
+
+
+def _closed_loops(scenario: Scenario, first_alarm: dict[str, int | None]) -> dict[str, episodes.Episode]:
+    return episodes.closed_loops(scenario, first_alarm)
+
+
+def _contact_row(c: episodes.Contact, thresholds: np.ndarray) -> dict:
+    tau_peak = np.abs(np.asarray(getattr(c, "tau_ext_peak", ()), dtype=float))
+    ratio = float(np.max(tau_peak / np.broadcast_to(thresholds, tau_peak.shape))) if tau_peak.size else None
+    if tau_peak.size and len(thresholds) != len(tau_peak):  # a scalar detector (energy): no per-joint ratio
+        ratio = None
+    return {
+        "kind": c.kind,
+        "region": c.region,
+        "link": c.link,
+        "intended_link": getattr(c, "intended_link", c.link),
+        "base": matching.is_base(c),
+        "observable": matching.is_observable(c),
+        "tau_ext_peak_nm": float(tau_peak.max()) if tau_peak.size else None,
+        "tau_ratio": ratio,
+        "speed": getattr(c, "speed", None),
+        "onset": c.onset,
+        "end": c.end,
+        "limit": c.limit,
+        "open_peak_force": c.peak_force,
+        "open_impulse_above_limit_ns": _above(c, c.limit)[1] if c.kind in QUASI_STATIC else None,
+    }
 
 
 def _replay(det, recorded: episodes.Episode, terms, thresholds: np.ndarray) -> dict:
@@ -138,35 +251,27 @@ def _replay(det, recorded: episodes.Episode, terms, thresholds: np.ndarray) -> d
     result = det.evaluate(rec, terms)
     elapsed = time.perf_counter() - started
     fault = result.fault != ""
-    scored = matching.match(rec.t, result.alarm, fault, recorded.contacts)
-    roc = {}
-    finite = np.where(np.isfinite(result.signal), result.signal, 0.0)
-    for scale in ROC_SCALES:
-        rule = StopRule(thresholds=thresholds * scale)
-        alarm = (rule.levels(finite) == 2) | fault
-        m = matching.match(rec.t, alarm, fault, recorded.contacts)
-        roc[str(scale)] = {
+    with np.errstate(invalid="ignore"):
+        ratio = np.max(np.abs(np.where(np.isfinite(result.signal), result.signal, 0.0)) / thresholds, axis=1)
+    sweep = matching.sweep(rec.t, ratio, fault, recorded.contacts, SCALES)
+    scored = sweep[SCALES.index(1.0)]
+    collisions = [c for c in recorded.contacts if c.collision]
+    roc = {
+        str(r): {
             "detected": int(sum(m.detected)),
             "false_alarms": m.false_alarms,
             "false_windows": m.false_windows,
             "free_windows": m.free_windows,
         }
-    collisions = [c for c in recorded.contacts if c.collision]
+        for r, m in zip(ROC_SCALES, (sweep[SCALES.index(_nearest(r))] for r in ROC_SCALES), strict=True)
+    }
     return {
-        "thresholds": thresholds.tolist(),
+        "thresholds": np.asarray(thresholds).tolist(),
         "collisions": [
-            {
-                "kind": c.kind,
-                "region": c.region,
-                "link": c.link,
-                "onset": c.onset,
-                "end": c.end,
-                "limit": c.limit,
-                "open_peak_force": c.peak_force,
-                "detected": d,
-                "delay_ms": delay,
-            }
-            for c, d, delay in zip(collisions, scored.detected, scored.delay_ms, strict=True)
+            {**_contact_row(c, np.asarray(thresholds)), "detected": d, "masked": m, "delay_ms": delay}
+            for c, d, m, delay in zip(
+                collisions, scored.detected, scored.masked, scored.delay_ms, strict=True
+            )
         ],
         "false_alarms": scored.false_alarms,
         "fault_stops": scored.fault_stops,
@@ -178,25 +283,92 @@ def _replay(det, recorded: episodes.Episode, terms, thresholds: np.ndarray) -> d
         "samples": len(rec),
         "us_per_step": elapsed / len(rec) * 1e6,
         "roc": roc,
+        "sweep": {
+            "scales": list(SCALES),
+            "detected": [list(m.detected) for m in sweep],
+            "delay_ms": [list(m.delay_ms) for m in sweep],
+            "masked": [list(m.masked) for m in sweep],
+            "false_alarms": [m.false_alarms for m in sweep],
+        },
+        "first_alarm": scored.first_alarm,
     }
 
 
-def _closed(episode: episodes.Episode) -> dict:
-    return {
-        "stop_time": episode.stop_time,
-        "collisions": [
-            {
-                "kind": c.kind,
-                "region": c.region,
-                "onset": c.onset,
-                "peak_force": c.peak_force,
-                "limit": c.limit,
-                "violation": c.peak_force > c.limit,
-            }
-            for c in episode.contacts
-            if c.collision
-        ],
-    }
+def _nearest(scale: float) -> float:
+    return min(SCALES, key=lambda s: abs(s - scale))
+
+
+def _above(contact, limit: float, after: float = -np.inf) -> tuple[float, float]:
+    """Time (s) and impulse (N s) of ``contact``'s force above ``limit`` at control steps after ``after``."""
+    t = np.asarray(getattr(contact, "force_t", ()), dtype=float)
+    force = np.asarray(getattr(contact, "force_n", ()), dtype=float)
+    if len(t) < 1:
+        return 0.0, 0.0
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 1e-3
+    keep = t >= after - 1e-9
+    excess = np.maximum(force[keep] - limit, 0.0)
+    return float(np.count_nonzero(excess) * dt), float(excess.sum() * dt)
+
+
+def _closed(
+    episode: episodes.Episode,
+    open_collisions: list,
+    open_rows: list[dict],
+    t: np.ndarray,
+    first_alarm: int | None,
+) -> dict:
+    """Harm in the closed loop, per open-loop collision (matched to the closed-loop contact of the same
+    kind, region and intended link that began within 1 s of it; a contact that the stop avoided has no
+    force)."""
+    stop_t = None if first_alarm is None else float(t[first_alarm])
+    closed = [c for c in episode.contacts if c.collision]
+    out = []
+    for c, row in zip(open_collisions, open_rows, strict=True):
+        twin = min(
+            (
+                k
+                for k in closed
+                if (k.kind, k.region, getattr(k, "intended_link", k.link))
+                == (c.kind, c.region, getattr(c, "intended_link", c.link))
+                and abs(k.onset - c.onset) < 1.0
+            ),
+            key=lambda k: abs(k.onset - c.onset),
+            default=None,
+        )
+        entry = {
+            "kind": c.kind,
+            "region": c.region,
+            "onset": c.onset,
+            "limit": c.limit,
+            "touched": twin is not None,
+        }
+        peak = twin.peak_force if twin is not None else 0.0
+        entry.update(peak_force=peak, violation=peak > c.limit)
+        if c.kind in QUASI_STATIC:
+            detection = None if row["delay_ms"] is None else c.onset + row["delay_ms"] / 1e3
+            entry["force_at_detection_n"] = None if detection is None else _force_at(c, detection)
+            after = _series_after(twin, detection) if twin is not None and detection is not None else None
+            entry["peak_after_detection_n"] = None if after is None else after
+            time_above, impulse = _above(twin, c.limit) if twin is not None else (0.0, 0.0)
+            entry.update(time_above_limit_s=time_above, impulse_above_limit_ns=impulse)
+        out.append(entry)
+    return {"stop_time": stop_t if stop_t is not None else episode.stop_time, "collisions": out}
+
+
+def _force_at(contact, t_query: float) -> float | None:
+    t = np.asarray(getattr(contact, "force_t", ()), dtype=float)
+    if not len(t):
+        return None
+    k = int(np.searchsorted(t, t_query - 1e-9))
+    return float(np.asarray(contact.force_n)[min(k, len(t) - 1)]) if t_query >= t[0] - 1e-9 else 0.0
+
+
+def _series_after(contact, t_query: float) -> float | None:
+    t = np.asarray(getattr(contact, "force_t", ()), dtype=float)
+    if not len(t):
+        return None
+    force = np.asarray(contact.force_n, dtype=float)[t >= t_query - 1e-9]
+    return float(force.max()) if len(force) else 0.0
 
 
 # -- executors --
@@ -261,12 +433,45 @@ def run(
     for name in detector_names:
         detectors.detector_class(name)  # unknown names fail now, with the list of known ones
     out.mkdir(parents=True, exist_ok=True)
+    with _locked(out):
+        return _run_locked(suite, detector_names, out, executor or LocalExecutor(), resume, progress)
+
+
+@contextmanager
+def _locked(out: Path):
+    """Hold an exclusive lock on ``out`` for the whole run: a second run into the same folder is refused
+    at once instead of writing every row twice."""
+    import fcntl
+
+    with open(out / ".lock", "w") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ValueError(f"{out} is in use by another bdob-gym bench run") from None
+        yield
+
+
+def _run_locked(
+    suite: Suite,
+    detector_names: list[str],
+    out: Path,
+    executor: LocalExecutor | RayExecutor,
+    resume: bool,
+    progress: bool,
+) -> list[dict]:
     episodes_path = out / EPISODES_FILE
     if episodes_path.exists() and not resume:
         raise ValueError(f"{episodes_path} exists: pass --resume to continue it, or choose another --out")
-    executor = executor or LocalExecutor()
+    suite_path = out / "suite.json"
+    if suite_path.exists() and episodes_path.exists():
+        previous = json.loads(suite_path.read_text())
+        if (previous.get("suite"), previous.get("version")) != (suite.name, suite.version):
+            raise ValueError(
+                f"{out} holds suite {previous.get('suite')!r} version {previous.get('version')!r}, not "
+                f"{suite.name!r} version {suite.version!r}: choose another --out"
+            )
     write_atomic(
-        out / "suite.json",
+        suite_path,
         json.dumps(
             {
                 "suite": suite.name,

@@ -29,6 +29,7 @@ class Scenario:
     duration_s: float
     seed: int
     plant_seed: int
+    split: str = "test"
 
     @property
     def calibration_key(self) -> str:
@@ -43,6 +44,11 @@ class Scenario:
         return asdict(self)
 
 
+SPLITS = ("test", "val")
+"""``test``: the episodes the leaderboard reports on; ``val``: other physical robots and episode seeds, on
+which the threshold scale for each false-alarm budget is chosen (never on the test episodes)."""
+
+
 @dataclass(frozen=True)
 class Suite:
     """A named, versioned set of test scenarios plus the calibration scenarios they need."""
@@ -53,6 +59,18 @@ class Suite:
     tests: tuple[Scenario, ...]
     calibration_episodes: int = 2
     calibration_s: float = 3.0
+
+    def __post_init__(self) -> None:
+        keys = [s.key for s in self.tests]
+        if len(set(keys)) != len(keys):
+            raise ValueError(f"suite {self.name!r} holds the same scenario twice")
+        bad = {s.split for s in self.tests} - set(SPLITS)
+        if bad:
+            raise ValueError(f"suite {self.name!r}: unknown split(s) {sorted(bad)}; known: {SPLITS}")
+
+    @property
+    def has_validation(self) -> bool:
+        return any(s.split == "val" for s in self.tests)
 
     def calibration(self) -> dict[str, tuple[Scenario, ...]]:
         """Collision-free scenarios per calibration key (seeds disjoint from every test seed)."""
@@ -71,6 +89,7 @@ class Suite:
                     self.calibration_s,
                     CALIBRATION_SEED_OFFSET + 97 * i + s.seed % 97,
                     s.plant_seed,
+                    s.split,
                 )
                 for i in range(self.calibration_episodes)
             )
@@ -82,15 +101,27 @@ def stable_seed(*parts) -> int:
     return int.from_bytes(hashlib.sha256("|".join(map(str, parts)).encode()).digest()[:4], "little")
 
 
-def _grid(robots, tasks, speeds, errors, sensors, contacts, duration, seeds) -> list[Scenario]:
+def _grid(
+    robots, tasks, speeds, errors, sensors, contacts, duration, seeds, split="test", repeats=1
+) -> list[Scenario]:
     # Each scenario draws its own contacts, noise and faults (episode seed from all its fields); each
     # (robot, model error, sensors, seed) is one physical robot, calibrated on its own collision-free runs.
+    # ``repeats`` > 1 gives that many episodes (other episode seeds) per physical robot and contact preset.
     return [
         Scenario(
-            r, t, sp, e, se, c, duration, stable_seed(r, t, sp, e, se, c, seed), stable_seed(r, e, se, seed)
+            r,
+            t,
+            sp,
+            e,
+            se,
+            c,
+            duration,
+            stable_seed(r, t, sp, e, se, c, seed, *((rep,) if rep else ())),
+            stable_seed(r, e, se, seed),
+            split,
         )
-        for r, t, sp, e, se, c, seed in itertools.product(
-            robots, tasks, speeds, errors, sensors, contacts, seeds
+        for r, t, sp, e, se, c, seed, rep in itertools.product(
+            robots, tasks, speeds, errors, sensors, contacts, seeds, range(repeats)
         )
     ]
 
@@ -103,25 +134,26 @@ CATALOGUE = ("planar2", "keti7", "panda", "iiwa", "ur5e", "kinova3", "jaco")
 
 
 def quick() -> Suite:
+    """CI-sized, with the version-1 protocol: planar2 and keti7 with the paper's model errors, realistic
+    sensors; test and validation physical robots; 4 s contact episodes and a 20 s collision-free one per
+    physical robot; 20 s of collision-free calibration."""
     tests = []
     for robot in ("planar2", "keti7"):
-        tests += _grid(
-            [robot],
-            [_task(robot)],
-            ["normal"],
-            ["paper" if robot == "keti7" else "paper_sim"],
-            ["realistic"],
-            ["transient", "mixed"],
-            4.0,
-            [1, 2],
-        )
+        error = "paper" if robot == "keti7" else "paper_sim"
+        common = ([robot], [_task(robot)], ["normal"], [error], ["realistic"])
+        tests += _grid(*common, ["transient", "mixed"], 4.0, [1, 2])
+        tests += _grid(*common, ["off"], 20.0, [1, 2])
+        tests += _grid(*common, ["transient", "mixed"], 4.0, [101], split="val")
+        tests += _grid(*common, ["off"], 20.0, [101], split="val")
     return Suite(
         "quick",
-        "1",
-        "CI-sized: planar2 and keti7, the paper's model errors, realistic sensors, "
-        "transient and mixed contacts, 2 seeds, 4 s episodes",
+        "2",
+        "CI-sized: planar2 and keti7, the paper's model errors, realistic sensors, transient and mixed "
+        "contacts (4 s episodes) and collision-free motion (20 s), 2 test and 1 validation physical robots "
+        "per arm, each calibrated on 20 s of its own collision-free motion",
         tuple(tests),
         calibration_episodes=1,
+        calibration_s=20.0,
     )
 
 
@@ -170,13 +202,49 @@ def standard_v0() -> Suite:
     )
 
 
+V1_ERRORS = ("exact", "moderate", "paper")
+V1_SENSORS = ("ideal", "realistic", "faulty")
+V1_CONTACTS = ("transient", "quasi_static", "mixed")
+V1_CALIBRATION_S = 60.0
+V1_FREE_S = 64.0
+
+
+def standard_v1() -> Suite:
+    """The headline suite (version 1 of the protocol, `bdob_gym.benchmark.runner`).
+
+    Per catalogue robot, per model error x sensor preset (9 combinations), 3 test physical robots and 1
+    validation physical robot, each calibrated on ``V1_CALIBRATION_S`` of its own collision-free motion
+    on the same task. Per test robot: one 4 s episode per contact preset (transient, quasi-static,
+    mixed) and two ``V1_FREE_S`` collision-free episodes, so that each robot has about an hour of
+    collision-free test time; the validation robots get one of each."""
+    tests = []
+    for robot in CATALOGUE:
+        common = ([robot], [_task(robot)], ["normal"], V1_ERRORS, V1_SENSORS)
+        tests += _grid(*common, V1_CONTACTS, 4.0, [1, 2, 3])
+        tests += _grid(*common, ["off"], V1_FREE_S, [1, 2, 3], repeats=2)
+        tests += _grid(*common, V1_CONTACTS, 4.0, [101], split="val")
+        tests += _grid(*common, ["off"], V1_FREE_S, [101], split="val")
+    return Suite(
+        "standard-v1",
+        "1",
+        "Every catalogue robot x model error (exact, moderate, paper) x sensors (ideal, realistic, "
+        "faulty): 3 test and 1 validation physical robots each, calibrated on 60 s of their own "
+        "collision-free motion; per robot 4 s episodes with transient, quasi-static and mixed contacts "
+        "and 2 x 64 s of collision-free motion",
+        tuple(tests),
+        calibration_episodes=1,
+        calibration_s=V1_CALIBRATION_S,
+    )
+
+
 def smoke() -> Suite:
-    tests = _grid(["planar2"], ["hold"], ["normal"], ["paper_sim"], ["realistic"], ["transient"], 2.0, [1, 2])
+    common = (["planar2"], ["hold"], ["normal"], ["paper_sim"], ["realistic"], ["transient"], 2.0)
+    tests = _grid(*common, [1, 2]) + _grid(*common, [101], split="val")
     return Suite(
         "smoke",
-        "1",
+        "2",
         "Test-sized: planar2 holding with the 5 kg payload, realistic sensors, transient "
-        "contacts, 2 seeds of 2 s",
+        "contacts, 2 test and 1 validation seeds of 2 s",
         tuple(tests),
         calibration_episodes=1,
         calibration_s=2.0,
@@ -204,6 +272,7 @@ def robosuite_v0() -> Suite:
 SUITES = {
     "quick": quick,
     "paper": paper,
+    "standard-v1": standard_v1,
     "standard-v0": standard_v0,
     "smoke": smoke,
     "robosuite-v0": robosuite_v0,
@@ -211,7 +280,8 @@ SUITES = {
 
 
 def make(name: str) -> Suite:
-    """The suite called ``name`` (``quick``, ``paper``, ``standard-v0``, ``smoke``, ``robosuite-v0``)."""
+    """The suite called ``name`` (``quick``, ``paper``, ``standard-v1``, ``standard-v0``, ``smoke``,
+    ``robosuite-v0``)."""
     if name not in SUITES:
         raise ValueError(f"unknown suite {name!r}; known suites: {', '.join(SUITES)}")
     return SUITES[name]()

@@ -1,0 +1,311 @@
+"""Version-1 scores of a suite's result rows: operating points chosen on the validation split, detection on
+observable collisions, harm in the closed loop, paired intervals and ties, breakdowns.
+
+Definitions (stated once, here; the matching rules are in `bdob_gym.benchmark.matching`):
+
+- **Operating point** at a false-alarm budget B (per hour of collision-free motion; ``BUDGETS``): the
+  smallest threshold scale whose pooled false-alarm rate on the validation episodes is within B
+  (`stats.scale_for_budget`). Every figure ``*_at_<B>fah`` is measured on the test episodes at that scale.
+- **Detection rate**: detected observable collisions / observable collisions (base and unobservable
+  collisions are counted apart and left out).
+- **Delay**: median over detected observable collisions, ms from the first touch.
+- **Partial AUC** (``pauc_10fah``): `stats.partial_auc` of the test trade-off curve over 0-10 per hour.
+- **Harm** (closed loop at the calibrated thresholds, the arm stopped from the first alarm on, quasi-static
+  collisions, i.e. pushes and clamps, that are observable): the force at detection, the peak force after
+  detection, the time and the impulse above the body region's ISO/TS 15066 quasi-static limit.
+  **Safety score** = 1 - (impulse above the limit with the stop) / (impulse above the limit without a stop,
+  the open-loop recording), summed over those collisions: the share of the excess impulse that detection
+  and reaction removed (1: all of it; 0: the stop changed nothing). Transient impact peaks come before
+  any stop can act: they are reported apart, by impact speed, and credited to no detector.
+- **Intervals**: 95 %, stratified two-stage bootstrap over physical robots and episodes (`stats`).
+- **Ranking**: by ``detection_rate_at_10fah``; a row is marked tied when the paired interval of its
+  difference to the row above contains 0. Suites without a validation split rank by version 0's
+  ``safety_score``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from bdob_gym.benchmark import stats
+
+BUDGETS = (1.0, 10.0)
+PAUC_MAX_PER_HOUR = 10.0
+TAU_RATIO_BINS = (0.0, 0.5, 1.0, 2.0, 5.0, math.inf)
+"""Bins of the true peak external torque relative to the detector's threshold at the operating point."""
+SPEED_BINS = (0.0, 0.2, 0.35, math.inf)
+"""Bins of the impact speed (m/s) for the transient-impact table."""
+QUASI_STATIC = ("push", "clamp")
+EPISODE_FACTORS = ("robot", "model_error", "sensors")
+COLLISION_FACTORS = ("kind", "region", "link")
+
+
+def _tag(budget: float) -> str:
+    return f"{budget:g}fah"
+
+
+class SuiteData:
+    """The ok rows of one suite, aligned by episode across detectors (the episodes every detector scored)."""
+
+    def __init__(self, rows: list[dict]) -> None:
+        ok = [r for r in rows if r["status"] == "ok"]
+        self.detectors = sorted({r["detector"] for r in ok})
+        by_detector: dict[str, dict[str, dict]] = {d: {} for d in self.detectors}
+        for r in ok:
+            by_detector[r["detector"]][r["key"]] = r
+        common = set.intersection(*(set(v) for v in by_detector.values())) if by_detector else set()
+        self.by_detector = by_detector
+        split = {k: next(iter(by_detector.values()))[k].get("split", "test") for k in common}
+        self.test_keys = sorted(k for k in common if split[k] == "test")
+        self.val_keys = sorted(k for k in common if split[k] == "val")
+        scenario = {k: next(iter(by_detector.values()))[k]["scenario"] for k in self.test_keys}
+        self.scenarios = [scenario[k] for k in self.test_keys]
+        self.weights = stats.resample_weights(
+            [s["robot"] for s in self.scenarios], [f"{s['robot']}|{s['plant_seed']}" for s in self.scenarios]
+        )
+
+    def rows(self, detector: str, keys: list[str]) -> list[dict]:
+        return [self.by_detector[detector][k] for k in keys]
+
+
+def _collisions(rows: list[dict], scale_index: int | None):
+    """Per observable collision: (episode index, detected, delay_ms, collision dict, row) at a scale index
+    of the sweep (None: the calibrated thresholds)."""
+    for e, row in enumerate(rows):
+        for i, c in enumerate(row["collisions"]):
+            if not c.get("observable", True):
+                continue
+            if scale_index is None:
+                detected, delay = c["detected"], c["delay_ms"]
+            else:
+                detected = row["sweep"]["detected"][scale_index][i]
+                delay = row["sweep"]["delay_ms"][scale_index][i]
+            yield e, bool(detected), delay, c, row
+
+
+def _episode_arrays(rows: list[dict], scale_index: int, select: Callable[[dict, dict], bool] | None = None):
+    """Per episode: observable collisions, detected ones, false alarms, free hours; and the delays with
+    their episode index (collisions filtered by ``select(collision, row)``)."""
+    E = len(rows)
+    n_obs, n_det = np.zeros(E), np.zeros(E)
+    delays, delay_episode = [], []
+    for e, detected, delay, c, row in _collisions(rows, scale_index):
+        if select is not None and not select(c, row):
+            continue
+        n_obs[e] += 1
+        if detected:
+            n_det[e] += 1
+            delays.append(delay)
+            delay_episode.append(e)
+    fa = np.array([r["sweep"]["false_alarms"][scale_index] for r in rows], dtype=float)
+    hours = np.array([r["free_time_s"] for r in rows]) / 3600.0
+    return n_obs, n_det, fa, hours, np.array(delays, dtype=float), np.array(delay_episode, dtype=int)
+
+
+def _point(value: float, draws: np.ndarray) -> dict:
+    return {"value": value, "ci": stats.interval(draws)}
+
+
+def operating_points(data: SuiteData, detector: str) -> dict:
+    """Scale per budget (chosen on validation) and the test figures at it, with bootstrap draws."""
+    val, test = data.rows(detector, data.val_keys), data.rows(detector, data.test_keys)
+    scales = test[0]["sweep"]["scales"]
+    val_hours = sum(r["free_time_s"] for r in val) / 3600.0
+    val_fa = [sum(r["sweep"]["false_alarms"][i] for r in val) for i in range(len(scales))]
+    out: dict = {"draws": {}}
+    W = data.weights
+    for budget in BUDGETS:
+        tag = _tag(budget)
+        scale, met = stats.scale_for_budget(scales, val_fa, val_hours, budget)
+        i = scales.index(scale)
+        n_obs, n_det, fa, hours, delays, delay_ep = _episode_arrays(test, i)
+        rate = stats.ratio(W, n_det, n_obs)
+        fa_rate = stats.ratio(W, fa, hours)
+        delay = stats.weighted_median(W, delays, delay_ep)
+        out[f"scale_{tag}"] = scale
+        out[f"budget_met_{tag}"] = met
+        out[f"val_false_alarms_per_hour_{tag}"] = val_fa[i] / val_hours
+        out[f"detection_rate_at_{tag}"] = _point(_safe(n_det.sum(), n_obs.sum()), rate)
+        out[f"false_alarms_per_hour_at_{tag}"] = _point(_safe(fa.sum(), hours.sum()), fa_rate)
+        out[f"delay_ms_median_at_{tag}"] = _point(
+            float(np.median(delays)) if len(delays) else math.nan, delay
+        )
+        out[f"masked_at_{tag}"] = int(
+            sum(
+                r["sweep"]["masked"][i][j]
+                for r in test
+                for j, c in enumerate(r["collisions"])
+                if c.get("observable", True)
+            )
+        )
+        out["draws"][f"detection_rate_at_{tag}"] = rate
+    curve = []
+    for i, s in enumerate(scales):
+        n_obs, n_det, fa, hours, _, _ = _episode_arrays(test, i)
+        curve.append(
+            {
+                "scale": s,
+                "test_false_alarms_per_hour": _safe(fa.sum(), hours.sum()),
+                "test_detection_rate": _safe(n_det.sum(), n_obs.sum()),
+                "val_false_alarms_per_hour": val_fa[i] / val_hours,
+            }
+        )
+    out["curve"] = curve
+    out["pauc_10fah"] = stats.partial_auc(
+        [p["test_false_alarms_per_hour"] for p in curve],
+        [p["test_detection_rate"] for p in curve],
+        PAUC_MAX_PER_HOUR,
+    )
+    out["free_hours_test"] = sum(r["free_time_s"] for r in test) / 3600.0
+    out["free_hours_val"] = val_hours
+    return out
+
+
+def _safe(num: float, den: float) -> float:
+    return float(num / den) if den else math.nan
+
+
+def harm(data: SuiteData, detector: str) -> dict:
+    """Closed-loop harm of the quasi-static observable collisions (see the module docstring)."""
+    rows = data.rows(detector, data.test_keys)
+    E = len(rows)
+    closed_excess, open_excess = np.zeros(E), np.zeros(E)
+    at_detection, after, time_above, impulse = [], [], [], []
+    for e, row in enumerate(rows):
+        closed = row.get("closed", {}).get("collisions", [])
+        for i, c in enumerate(row["collisions"]):
+            if c["kind"] not in QUASI_STATIC or not c.get("observable", True) or i >= len(closed):
+                continue
+            k = closed[i]
+            open_excess[e] += c.get("open_impulse_above_limit_ns") or 0.0
+            closed_excess[e] += k.get("impulse_above_limit_ns") or 0.0
+            if k.get("force_at_detection_n") is not None:
+                at_detection.append(k["force_at_detection_n"])
+            if k.get("peak_after_detection_n") is not None:
+                after.append(k["peak_after_detection_n"])
+            time_above.append(k.get("time_above_limit_s") or 0.0)
+            impulse.append(k.get("impulse_above_limit_ns") or 0.0)
+    W = data.weights
+    draws = 1.0 - stats.ratio(W, closed_excess, open_excess)
+    return {
+        "safety_score": _point(1.0 - _safe(closed_excess.sum(), open_excess.sum()), draws),
+        "quasi_static_collisions": len(time_above),
+        "force_at_detection_n_median": float(np.median(at_detection)) if at_detection else math.nan,
+        "peak_after_detection_n_median": float(np.median(after)) if after else math.nan,
+        "time_above_limit_s_mean": float(np.mean(time_above)) if time_above else math.nan,
+        "impulse_above_limit_ns_mean": float(np.mean(impulse)) if impulse else math.nan,
+        "open_impulse_above_limit_ns_total": float(open_excess.sum()),
+        "draws": {"safety_score": draws},
+    }
+
+
+def counts(data: SuiteData) -> dict:
+    """Collisions of the test split by label (the same for every detector)."""
+    rows = data.rows(data.detectors[0], data.test_keys)
+    collisions = [c for r in rows for c in r["collisions"]]
+    on_link = [c["link"] == c.get("intended_link", c["link"]) for c in collisions if not c.get("base")]
+    return {
+        "collisions": len(collisions),
+        "base": sum(bool(c.get("base")) for c in collisions),
+        "unobservable": sum(not c.get("base") and not c.get("observable", True) for c in collisions),
+        "observable": sum(bool(c.get("observable", True)) for c in collisions),
+        "on_intended_link_share": float(np.mean(on_link)) if on_link else math.nan,
+        "episodes": len(rows),
+        "free_hours": sum(r["free_time_s"] for r in rows) / 3600.0,
+    }
+
+
+def transient_impacts(data: SuiteData) -> list[dict]:
+    """Open-loop transient impact peaks by speed bin (no detector's credit: they peak before a stop)."""
+    rows = data.rows(data.detectors[0], data.test_keys)
+    impacts = [c for r in rows for c in r["collisions"] if c["kind"] == "transient" and not c.get("base")]
+    out = []
+    for lo, hi in itertools.pairwise(SPEED_BINS):
+        inside = [c for c in impacts if c.get("speed") is not None and lo <= c["speed"] < hi]
+        out.append(
+            {
+                "speed_m_s": f"{lo:g}-{hi:g}" if math.isfinite(hi) else f">={lo:g}",
+                "impacts": len(inside),
+                "peak_force_n_median": float(np.median([c["open_peak_force"] for c in inside]))
+                if inside
+                else math.nan,
+                "above_transient_limit_share": float(
+                    np.mean([c["open_peak_force"] > c["limit"] for c in inside])
+                )
+                if inside
+                else math.nan,
+            }
+        )
+    return out
+
+
+def breakdowns(data: SuiteData, points: dict[str, dict], budget: float = 10.0) -> list[dict]:
+    """Detection rate (and, for episode-level factors, false alarms per hour) per level of each factor,
+    at the operating point of ``budget``, with intervals."""
+    out = []
+    tag = _tag(budget)
+    for detector in data.detectors:
+        rows = data.rows(detector, data.test_keys)
+        i = rows[0]["sweep"]["scales"].index(points[detector][f"scale_{tag}"])
+        scale = points[detector][f"scale_{tag}"]
+        levels: dict[tuple[str, str], Callable[[dict, dict], bool]] = {}
+        for factor in EPISODE_FACTORS:
+            for level in sorted({s[factor] for s in data.scenarios}):
+                levels[(factor, level)] = lambda c, r, f=factor, v=level: r["scenario"][f] == v
+        for factor in COLLISION_FACTORS:
+            for level in sorted(
+                {c[factor] for r in rows for c in r["collisions"] if c.get("observable", True)}
+            ):
+                levels[(factor, level)] = lambda c, r, f=factor, v=level: c[f] == v
+        for lo, hi in itertools.pairwise(TAU_RATIO_BINS):
+            label = f"{lo:g}-{hi:g}" if math.isfinite(hi) else f">={lo:g}"
+            levels[("tau_ratio", label)] = lambda c, r, lo=lo, hi=hi, scale=scale: (
+                c.get("tau_ratio") is not None and lo <= c["tau_ratio"] / scale < hi
+            )
+        for (factor, level), select in levels.items():
+            n_obs, n_det, fa, hours, _, _ = _episode_arrays(rows, i, select)
+            entry = {
+                "detector": detector,
+                "factor": factor,
+                "level": level,
+                "budget_per_hour": budget,
+                "collisions": int(n_obs.sum()),
+                "detected": int(n_det.sum()),
+                "detection_rate": _safe(n_det.sum(), n_obs.sum()),
+                "detection_rate_ci": stats.interval(stats.ratio(data.weights, n_det, n_obs)),
+            }
+            if factor in EPISODE_FACTORS:
+                inside = np.array([r["scenario"][factor] == level for r in rows], dtype=float)
+                entry["false_alarms_per_hour"] = _safe((fa * inside).sum(), (hours * inside).sum())
+                entry["false_alarms_per_hour_ci"] = stats.interval(
+                    stats.ratio(data.weights, fa * inside, hours * inside)
+                )
+            out.append(entry)
+    return out
+
+
+def rank_v1(table: list[dict], draws: dict[str, np.ndarray]) -> list[dict]:
+    """Order by detection rate at 10 false alarms per hour; mark ties with the row above (paired)."""
+    key = f"detection_rate_at_{_tag(10.0)}"
+
+    def value(row):
+        v = row[key]
+        return v if v is not None and math.isfinite(v) else -1.0
+
+    for row in table:
+        row.setdefault(key, None)
+    ordered = sorted(table, key=lambda r: (-value(r), r["detector"]))
+    nothing = np.full(stats.BOOTSTRAP, np.nan)  # a detector that failed on every episode
+    ties = stats.mark_ties(
+        [r["detector"] for r in ordered], {r["detector"]: draws.get(r["detector"], nothing) for r in ordered}
+    )
+    for i, row in enumerate(ordered, 1):
+        row["rank"] = i
+        tie = ties[row["detector"]]
+        row["tied_with_above"] = tie["tied"]
+        row["difference_to_above_ci"] = tie["difference_ci"]
+    return ordered
