@@ -43,10 +43,10 @@ def test_unknown_names_and_parameters_raise_clearly():
         ("rob", {"gain": 2000.0, "discretisation": "euler"}, r"gain \* dt must be below 1"),
         ("rob", {"discretisation": "rk45"}, "discretisation must be one of"),
         ("dob", {"inertia": (1.0,)}, r"inertia has shape \(1,\), expected \(2,\)"),
-        ("bdob", {"U": 0.0}, "U must be positive"),
-        ("bdob", {"V": -1.0}, "V must be a non-negative"),
+        ("bdob", {"U": 0.0}, "U must be > 0"),
+        ("bdob", {"V": -1.0}, "V must be >= 0"),
         ("bdob", {"base": "neural"}, "base must be one of"),
-        ("bdob", {"order": 3}, "order must be 1"),
+        ("bdob", {"order": 3}, r"order must be one of \(1, 2\)"),
         ("bdob", {"k_noise": 5000.0, "order": 2}, "Nyquist"),
         ("fixed_band_dob", {"w_low": float("nan")}, "w_low must be positive"),
         ("energy", {"gain": float("inf")}, "gain must be positive"),
@@ -110,7 +110,10 @@ def test_faults_raise_the_stop_signal_with_a_reason(name):
     for reason, (t, qq, dqq, tt) in cases.items():
         out = det.update(t, qq, dqq, tt)
         assert out.alarm and out.fault is not None and reason in out.fault, (reason, out.fault)
-    out = det.update(0.010, q, dq, tau)  # valid again: the estimator restarts
+    out = det.update(0.010, q, dq, tau)  # valid again: the estimator restarts, its warm-up flagged
+    assert out.alarm and out.fault == "warm-up after q is missing"
+    for k in range(1, round(det.warmup_s / 1e-3) + 2):
+        out = det.update(0.010 + k * 1e-3, q, dq, tau)
     assert out.fault is None and not out.alarm
 
 

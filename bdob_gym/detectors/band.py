@@ -19,10 +19,17 @@ import math
 import numpy as np
 from scipy.signal import lfilter_zi
 
-from bdob_gym.detectors import kernels
+from bdob_gym.detectors import checks, kernels
 from bdob_gym.detectors.base import Detector, Recording
 from bdob_gym.detectors.dob import diagonal_inertia
-from bdob_gym.detectors.filters import Butterworth2, HighPass1, LowPass1, _positive, check_lowpass
+from bdob_gym.detectors.filters import (
+    DISCRETISATIONS,
+    Butterworth2,
+    HighPass1,
+    LowPass1,
+    _positive,
+    check_lowpass,
+)
 from bdob_gym.detectors.residual import BASES, Increment, slice_terms
 from bdob_gym.nominal import NominalTerms, TermsBatch
 
@@ -30,11 +37,12 @@ from bdob_gym.nominal import NominalTerms, TermsBatch
 def check_band(params) -> None:
     """Shared validation of band parameters (``base``, ``k_noise``, ``order``, ``discretisation``,
     ``dt_max``)."""
-    if params.base not in BASES:
-        raise ValueError(f"base must be one of {BASES}, got {params.base!r}")
+    checks.choice("base", params.base, BASES)
+    checks.choice("discretisation", params.discretisation, DISCRETISATIONS)
+    checks.scalar("dt_max", params.dt_max)
+    checks.scalar("k_noise", params.k_noise)
     check_lowpass("k_noise", params.k_noise, params.discretisation, params.dt_max)
-    if params.order not in (1, 2):
-        raise ValueError(f"order must be 1 (eq. 20) or 2 (Butterworth), got {params.order!r}")
+    checks.choice("order", params.order, (1, 2))  # 1: eq. 20, 2: Butterworth
     if params.k_noise * params.dt_max >= math.pi:
         raise ValueError(f"k_noise must lie below the Nyquist frequency pi / dt_max, got {params.k_noise}")
     if params.inertia is not None:
@@ -47,7 +55,9 @@ class BandPassDetector(Detector):
     def _setup(self) -> None:
         n, p = self.robot.dof, self.params
         self.needs_terms = p.base == "momentum"
-        inertia = diagonal_inertia(self, p.inertia) if p.base == "dob" else np.zeros(n)
+        inertia = diagonal_inertia(self, p.inertia)  # checked for every base, used by the dob base
+        if p.base != "dob":
+            inertia = np.zeros(n)
         self.increment = Increment(p.base, inertia)
         self.lowpass = (
             LowPass1(np.full(n, float(p.k_noise)), p.discretisation)
@@ -56,6 +66,13 @@ class BandPassDetector(Detector):
         )
         self.highpass = HighPass1()
         self._reset_state()
+
+    @property
+    def warmup_s(self) -> float:
+        """3 / K_noise (the low-pass starts without the inertial term) plus one time constant of the
+        high-pass at its lowest corner, 1 / w_c,min (its state restarts at zero)."""
+        _, U = self.corner_law()
+        return 3.0 / float(self.params.k_noise) + 1.0 / U
 
     def corner(self, dq: np.ndarray) -> np.ndarray | float:
         """High-pass corner w_c, rad/s, for measured speeds ``dq`` (one row or T rows)."""

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from bdob_gym.detectors.base import Detector, DetectorOutput, fast_valid, validate
+from bdob_gym.detectors.base import Detector, DetectorOutput, behind, fast_valid, validate
 from bdob_gym.nominal import NominalModel
 
 
@@ -28,7 +28,7 @@ class DetectorBank:
         """Start every detector with the first sample."""
         self._t_prev = None
         for d in self.detectors:
-            d._t_prev, d._above, d._live = None, 0, False
+            d._fresh()
         return self.update(t, q, dq, tau)
 
     def update(self, t, q, dq, tau, tau_cmd=None) -> dict[str, DetectorOutput]:
@@ -45,6 +45,8 @@ class DetectorBank:
                 terms = self.nominal.terms(q, dq) if self._needs_terms else None
                 self._t_prev = t = float(t)
                 return {d.name: d.advance(t, q, dq, tau, tau_cmd, terms) for d in self.detectors}
+            if behind(t, self._t_prev, min(d._dt_max for d in self.detectors)):
+                self._t_prev = None  # the time line restarts, as `Detector.update`
         except Exception as exc:  # fail safe, as Detector.update
             fault = f"{type(exc).__name__}: {exc}"
         return {d.name: d.fail(fault) for d in self.detectors}

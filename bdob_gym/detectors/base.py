@@ -9,10 +9,14 @@ Life cycle: ``reset(t, q, dq, tau)`` with the first sample, then ``update(t, q, 
 per control step; ``evaluate(recording)`` scores a whole recorded episode offline, vectorised, with the
 same numbers as stepping online (within 1e-9).
 
-Fail-safe: a NaN or infinite value, a wrong shape, an implausible magnitude or a non-increasing time stamp
-never raises from ``update``: the output has ``alarm=True`` and ``fault`` says why; the estimator restarts
-from the next valid sample (its integrals cannot bridge a sample it could not trust). Bad *parameters*
-raise ``ValueError`` at construction, naming the parameter.
+Fail-safe: a NaN, infinite, complex or boolean value, a wrong shape, an implausible magnitude, a time stamp
+that does not increase, or a time step above ``dt_max`` never raises from ``update`` (nor ``reset``): the
+output has ``alarm=True`` and ``fault`` says why; the estimator restarts from the next valid sample (its
+integrals cannot bridge a sample it could not trust). A time stamp more than ``dt_max`` behind the last
+valid one (a clock that restarted, or a glitched stamp that was accepted) also restarts the time line: the
+sample after it is accepted again. After a fault restart the estimator's transient is flagged for
+``warmup_s`` (``fault = "warm-up after <reason>"``, alarm raised). Bad *parameters* raise ``ValueError`` at
+construction, in one line naming the parameter; so does a nominal model of another robot.
 """
 
 from __future__ import annotations
@@ -118,6 +122,11 @@ class Recording:
     tau_cmd: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        for name in ("t", "q", "dq", "tau", "tau_cmd"):
+            kind = np.asarray(getattr(self, name)).dtype.kind
+            if kind in "cb" and getattr(self, name) is not None:
+                what = "complex" if kind == "c" else "bool"
+                raise ValueError(f"recording {name} must be real numbers, got a {what} array")
         t = np.asarray(self.t, dtype=float)
         if t.ndim != 1 or len(t) < 1:
             raise ValueError(f"recording t must be a non-empty 1-D array, got shape {t.shape}")
@@ -172,11 +181,12 @@ def _fast_ok(n: int, channels: dict) -> bool:
 
 
 def fast_valid(n: int, t: Any, t_prev: float | None, q: Any, dq: Any, tau: Any, tau_cmd: Any) -> bool:
-    """Whether a sample passes `validate`'s fast path (a float time stamp that increases; float vectors of
-    shape (n,), finite and plausible: one compiled check); False says nothing: ask `validate` then."""
+    """Whether a sample passes `validate`'s fast path (a finite float time stamp that increases; float
+    vectors of shape (n,), finite and plausible: one compiled check); False says nothing: ask `validate`."""
     time_type = type(t)
     return (
         (time_type is float or time_type is np.float64)
+        and -math.inf < t < math.inf  # NaN fails the comparison too
         and (t_prev is None or t > t_prev)
         and type(q) is np.ndarray
         and q.dtype == np.float64
@@ -195,9 +205,14 @@ def fast_valid(n: int, t: Any, t_prev: float | None, q: Any, dq: Any, tau: Any, 
 def validate(robot_dof: int, t: Any, t_prev: float | None, **channels: Any) -> str | None:
     """The reason a sample cannot be trusted, or None."""
     # Fast path for the common case (float arrays of the right shape), one compiled check for all values.
-    if type(t) in (float, np.float64) and (t_prev is None or t > t_prev) and _fast_ok(robot_dof, channels):
+    if (
+        type(t) in (float, np.float64)
+        and -math.inf < t < math.inf
+        and (t_prev is None or t > t_prev)
+        and _fast_ok(robot_dof, channels)
+    ):
         return None
-    if not isinstance(t, (int, float, np.floating, np.integer)) or not math.isfinite(float(t)):
+    if not _real_time(t):
         return f"time stamp t is not a finite number ({t!r})"
     if t_prev is not None and float(t) <= t_prev:
         return f"time stamp t = {float(t)!r} does not increase (previous {t_prev!r})"
@@ -206,6 +221,11 @@ def validate(robot_dof: int, t: Any, t_prev: float | None, **channels: Any) -> s
             if name == "tau_cmd":  # optional
                 continue
             return f"{name} is missing"
+        kind = getattr(value, "dtype", np.asarray(value).dtype).kind
+        if kind == "c":
+            return f"{name} is complex"
+        if kind == "b":
+            return f"{name} is boolean, not numeric"
         try:
             array = np.asarray(value, dtype=float)
         except (TypeError, ValueError):
@@ -221,6 +241,25 @@ def validate(robot_dof: int, t: Any, t_prev: float | None, **channels: Any) -> s
     return None
 
 
+def _real_time(t: Any) -> bool:
+    """A finite real time stamp (a bool is not one)."""
+    return (
+        isinstance(t, (int, float, np.floating, np.integer))
+        and not isinstance(t, (bool, np.bool_))
+        and math.isfinite(float(t))
+    )
+
+
+def behind(t: Any, t_prev: float | None, dt_max: float) -> bool:
+    """Whether the time stamp of a rejected sample lies more than ``dt_max`` before the last valid one: the
+    clock restarted, or the last valid stamp was a glitch; the time line then restarts."""
+    return t_prev is not None and _real_time(t) and t_prev - float(t) > dt_max
+
+
+def dt_fault(dt: float, dt_max: float) -> str:
+    return f"time step dt = {dt:.3g} s exceeds dt_max = {dt_max:g} s"
+
+
 class Detector(ABC):
     """Base of all detectors. Subclasses set ``name``, ``Params`` and implement the estimator.
 
@@ -228,7 +267,9 @@ class Detector(ABC):
         robot: the arm (its nominal model is built from the catalogue MJCF).
         params: a ``Params`` instance (or None for the defaults).
         stop: the stop rule (thresholds, debounce, contact level).
-        nominal: a shared `NominalModel` (built if None).
+        nominal: a shared `NominalModel` of the same robot (built if None).
+
+    ``params.dt_max`` (if the parameters have it) is enforced: a larger time step is a fault.
     """
 
     name: ClassVar[str]
@@ -254,15 +295,39 @@ class Detector(ABC):
         if not isinstance(params, self.Params):
             raise ValueError(f"params must be a {self.Params.__name__}, got {type(params).__name__}")
         self.robot, self.params = robot, params
+        if nominal is not None and not isinstance(nominal, NominalModel):
+            raise ValueError(f"nominal must be a NominalModel, got {type(nominal).__name__}")
         self.nominal = nominal if nominal is not None else NominalModel(robot)
-        if self.nominal.robot.joint_names != robot.joint_names:
-            raise ValueError("nominal model belongs to another robot")
-        self._t_prev: float | None = None
+        other = self.nominal.robot
+        if (other.name, other.dof, other.joint_names) != (robot.name, robot.dof, robot.joint_names):
+            raise ValueError(
+                f"nominal model belongs to robot {other.name!r} ({other.dof} joints), not {robot.name!r} "
+                f"({robot.dof} joints)"
+            )
         self._dof = robot.dof
-        self._above = 0
-        self._live = False
+        self._dt_max = float(getattr(params, "dt_max", math.inf))
+        self._restart_state()
         self._setup()
         self.stop = stop if stop is not None else self._default_stop()
+
+    def _restart_state(self) -> None:
+        self._t_prev: float | None = None
+        self._above = 0
+        self._live = False
+        self._restart: str | None = None  # the fault the estimator restarts after
+        self._warm: str | None = None  # the warm-up flag, while it lasts
+        self._t_restart = math.nan
+
+    def _fresh(self) -> None:
+        """A fresh estimator, as constructed (filter designs and their caches rebuilt)."""
+        self._restart_state()
+        self._setup()
+
+    @property
+    def warmup_s(self) -> float:
+        """How long the output is flagged after a fault restart, s: the settling time of the estimator's
+        filters from their steady-state start (`_init`); the restart sample itself is always flagged."""
+        return 0.0
 
     # -- to implement -------------------------------------------------------------------------------
     def _setup(self) -> None:  # noqa: B027 - optional hook
@@ -331,10 +396,9 @@ class Detector(ABC):
         self._collision_limit = never if th is None else th
 
     def reset(self, t: float, q, dq, tau, *, terms: NominalTerms | None = None) -> DetectorOutput:
-        """Start with the first sample (its signal is zero)."""
-        self._t_prev = None
-        self._above = 0
-        self._live = False
+        """Start with the first sample (its signal is the static estimate); whatever came before, the
+        detector is then as freshly constructed."""
+        self._fresh()
         return self.update(t, q, dq, tau, None, terms=terms)
 
     def update(
@@ -349,6 +413,8 @@ class Detector(ABC):
                 q, dq, tau = (np.asarray(v, dtype=float) for v in (q, dq, tau))
                 tau_cmd = None if tau_cmd is None else np.asarray(tau_cmd, dtype=float)
                 return self.advance(float(t), q, dq, tau, tau_cmd, terms)
+            if behind(t, self._t_prev, self._dt_max):
+                self._t_prev = None
         except Exception as exc:  # fail safe: nothing escapes update
             fault = f"{type(exc).__name__}: {exc}"
         return self.fail(fault)
@@ -356,6 +422,8 @@ class Detector(ABC):
     def advance(self, t: float, q, dq, tau, tau_cmd, terms: NominalTerms | None) -> DetectorOutput:
         """`update` for a sample already validated (by `validate`, e.g. once for a `DetectorBank`)."""
         try:
+            if self._live and t - self._t_prev > self._dt_max:
+                return self.fail(dt_fault(t - self._t_prev, self._dt_max))
             if terms is None and self.needs_terms:
                 terms = self.nominal.terms(q, dq)
             if self._live:
@@ -363,18 +431,27 @@ class Detector(ABC):
             else:
                 signal = self._init(t, q, dq, tau, terms)
                 self._live = True
+                if self._restart is not None:  # a restart after a fault: flag the warm-up
+                    self._warm, self._t_restart, self._restart = f"warm-up after {self._restart}", t, None
             tests = kernels.decide(signal, self._contact_limit, self._collision_limit)
             if tests < 0:
                 return self.fail("estimate is not finite (inputs out of the model's range)")
             self._t_prev = t
-            return self._decide(signal, tests)
+            out = self._decide(signal, tests)
+            if self._warm is not None:
+                if t == self._t_restart or t - self._t_restart < self.warmup_s:
+                    return DetectorOutput(out.signal, out.threshold, True, 2, self._warm)
+                self._warm = None
+            return out
         except Exception as exc:  # fail safe: nothing escapes update
             return self.fail(f"{type(exc).__name__}: {exc}")
 
     def fail(self, fault: str) -> DetectorOutput:
-        """The fail-safe output: stop, with the reason; the estimator restarts at the next valid sample."""
+        """The fail-safe output: stop, with the reason; the estimator restarts at the next valid sample,
+        flagged for `warmup_s`."""
         self._live = False
         self._above = 0
+        self._restart, self._warm = fault, None
         return DetectorOutput(np.full(self.channels, np.nan), self._thresholds, True, 2, fault)
 
     def _decide(self, signal: np.ndarray, tests: int) -> DetectorOutput:
@@ -406,9 +483,11 @@ class Detector(ABC):
         fault = np.full(T, "", dtype=object)
         valid = self._valid_rows(rec, fault)
         level = np.full(T, 2, dtype=np.int8)
+        self._fresh()
+        warmup = self.warmup_s
         for start, stop in _segments(valid):
+            self._t_prev, self._above, self._live, self._restart = None, 0, False, None
             if stop - start == 1:
-                self._t_prev, self._above, self._live = None, 0, False
                 k = start
                 signal[k] = self.advance(
                     float(rec.t[k]),
@@ -424,6 +503,12 @@ class Detector(ABC):
                 self._replay(rec, terms, start, stop, signal)
             # Debounce restarts after a fault, as online.
             level[start:stop] = self.stop.levels(signal[start:stop])
+            if start > 0:  # a restart after the fault of the row before: its warm-up is flagged
+                since = rec.t[start:stop] - rec.t[start]
+                warm = start + np.flatnonzero(since < warmup)
+                warm = np.union1d(warm, [start])
+                fault[warm] = f"warm-up after {fault[start - 1]}"
+                level[warm] = 2
         broken = valid & ~np.all(np.isfinite(signal), axis=1)
         fault[broken] = "estimate is not finite (inputs out of the model's range)"
         level[broken] = 2
@@ -432,41 +517,47 @@ class Detector(ABC):
         )
 
     def _valid_rows(self, rec: Recording, fault: np.ndarray) -> np.ndarray:
-        """Rows that `validate` accepts (vectorised; the reasons are filled in for the others)."""
+        """Rows that `update` accepts from `reset` on (the reasons are filled in for the others): the
+        values pass `validate`, the time stamp increases, and the step from the previous accepted row is
+        at most ``dt_max`` (unless that row was a fault); vectorised when nothing is wrong."""
         ok = np.isfinite(rec.t)
         for name in ("q", "dq", "tau", "tau_cmd"):
             value = getattr(rec, name)
             if value is not None:
                 ok &= np.all(np.isfinite(value) & (np.abs(value) <= PLAUSIBLE[name]), axis=1)
-        candidates = np.flatnonzero(ok)
-        t = rec.t[candidates]
-        if np.any(np.diff(t) <= 0):  # time goes back somewhere: keep only rows after the last valid time
-            keep, t_last = [], -np.inf
-            for k, tk in zip(candidates, t, strict=True):
-                if tk > t_last:
-                    keep.append(k)
-                    t_last = tk
-            candidates = np.array(keep, dtype=int)
+        dt = np.diff(rec.t)
+        if np.all(ok) and np.all((dt > 0) & (dt <= self._dt_max)):
+            return ok
+        # Something is wrong: follow `update`'s time line row by row (plain floats, no arrays).
         valid = np.zeros(len(rec), dtype=bool)
-        valid[candidates] = True
-        last_valid = np.maximum.accumulate(np.where(valid, np.arange(len(rec)), -1))
-        for k in np.flatnonzero(~valid):
-            prev = last_valid[k - 1] if k > 0 else -1
+        t_prev: float | None = None
+        live = False
+        dt_max = self._dt_max
+        for k, tk in enumerate(rec.t.tolist()):
+            before = t_prev
+            if ok[k] and (t_prev is None or tk > t_prev) and not (live and tk - t_prev > dt_max):
+                valid[k], t_prev, live = True, tk, True
+                continue
+            live = False
+            if ok[k] and (t_prev is None or tk > t_prev):
+                fault[k] = dt_fault(tk - t_prev, dt_max)
+                continue
             fault[k] = validate(
                 self.robot.dof,
                 rec.t[k],
-                None if prev < 0 else float(rec.t[prev]),
+                before,
                 q=rec.q[k],
                 dq=rec.dq[k],
                 tau=rec.tau[k],
                 tau_cmd=None if rec.tau_cmd is None else rec.tau_cmd[k],
             )
+            if behind(tk, t_prev, dt_max):
+                t_prev = None
         return valid
 
     def _replay(
         self, rec: Recording, terms: TermsBatch | None, start: int, stop: int, signal: np.ndarray
     ) -> None:
-        self._t_prev, self._above, self._live = None, 0, False
         for k in range(start, stop):
             out = self.update(
                 rec.t[k],

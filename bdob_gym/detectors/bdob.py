@@ -17,11 +17,11 @@ filtering, so the high-pass only has to remove the model *error*).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from bdob_gym.detectors import checks
 from bdob_gym.detectors.band import BandPassDetector, check_band
 
 
@@ -38,15 +38,14 @@ class BdDOBParams:
     V: float | None = None
     U: float = 2.0
     inertia: tuple[float, ...] | None = None
-    dt_max: float = 1e-3
+    dt_max: float = 5e-3
     discretisation: str = "exact"
 
     def __post_init__(self) -> None:
         check_band(self)
-        if self.V is not None and (not math.isfinite(self.V) or self.V < 0):
-            raise ValueError(f"V must be a non-negative number, got {self.V!r}")
-        if not (isinstance(self.U, (int, float)) and math.isfinite(self.U) and self.U > 0):
-            raise ValueError(f"U must be positive (the corner at standstill), got {self.U!r}")
+        if self.V is not None:
+            checks.number("V", self.V, inclusive=True)
+        checks.number("U", self.U)  # the corner at standstill, > 0
 
 
 class BdDOB(BandPassDetector):

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bdob_gym.detectors import kernels
+from bdob_gym.detectors import checks, kernels
 from bdob_gym.detectors.base import Detector, Recording
 from bdob_gym.detectors.filters import LowPass1, LowPassParams, _positive
 from bdob_gym.detectors.residual import Increment
@@ -43,7 +43,7 @@ def diagonal_inertia(detector: Detector, inertia) -> np.ndarray:
     n = detector.robot.dof
     if inertia is None:
         return np.diag(detector.nominal.mass_matrix(detector.robot.home)).copy()
-    value = np.asarray(inertia, dtype=float)
+    value = checks.positive("inertia", inertia)
     if value.shape != (n,):
         raise ValueError(f"inertia has shape {value.shape}, expected ({n},)")
     return value
@@ -58,12 +58,14 @@ class DOB(Detector):
 
     def _setup(self) -> None:
         n = self.robot.dof
-        self.filter = LowPass1(
-            np.broadcast_to(np.asarray(self.params.gain, dtype=float), (n,)).copy(),
-            self.params.discretisation,
-        )
+        self.filter = LowPass1(checks.per_joint("gain", self.params.gain, n), self.params.discretisation)
         self.increment = Increment("dob", diagonal_inertia(self, self.params.inertia))
         self.d = np.zeros(n)
+
+    @property
+    def warmup_s(self) -> float:
+        """3 / K_D: the low-pass restarts in steady state, 95 % settled after three time constants."""
+        return 3.0 / float(np.min(self.filter.gain))
 
     def _init(self, t, q, dq, tau, terms) -> np.ndarray:
         self.increment.init(dq, None)

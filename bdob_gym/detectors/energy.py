@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bdob_gym.detectors import kernels
+from bdob_gym.detectors import checks, kernels
 from bdob_gym.detectors.base import Detector, Recording
 from bdob_gym.detectors.filters import LowPass1, LowPassParams
 from bdob_gym.detectors.residual import quadrature_run
@@ -30,6 +30,10 @@ class EnergyParams(LowPassParams):
     """``gain``: K_E, 1/s; ``dt_max``, ``discretisation``: see `LowPassParams`."""
 
     gain: float = 50.0
+
+    def __post_init__(self) -> None:
+        checks.scalar("gain", self.gain)  # one channel: one gain
+        super().__post_init__()
 
 
 class EnergyObserver(Detector):
@@ -46,6 +50,11 @@ class EnergyObserver(Detector):
     def _setup(self) -> None:
         self.filter = LowPass1(np.array([float(self.params.gain)]), self.params.discretisation)
         self.r = np.zeros(1)
+
+    @property
+    def warmup_s(self) -> float:
+        """3 / K_E: the observer restarts in steady state, 95 % settled after three time constants."""
+        return 3.0 / float(self.params.gain)
 
     def _init(self, t, q, dq, tau, terms: NominalTerms) -> np.ndarray:
         self.E, self.q = 0.5 * float(terms.p @ dq) + terms.potential, np.array(q, dtype=float)

@@ -22,14 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import lfilter
 
-from bdob_gym.detectors import kernels
+from bdob_gym.detectors import checks, kernels
 
 
 def _positive(name: str, value) -> np.ndarray:
-    array = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(array)) or np.any(array <= 0):
-        raise ValueError(f"{name} must be positive and finite, got {value!r}")
-    return array
+    return checks.positive(name, value)
 
 
 DISCRETISATIONS = ("exact", "euler")
@@ -48,7 +45,7 @@ class LowPass1:
         cached = cache.get("dt")
         # The control step rarely changes: compute the pole once per step size (time stamps differ in the
         # last bits from one step to the next, which must not count as a change).
-        if cached is None or abs(dt - cached) > 1e-12 * dt:
+        if cached is None or not abs(dt - cached) <= 1e-12 * dt:  # NaN recomputes
             gain = np.asarray(self.gain, dtype=float)
             a = np.exp(-gain * dt) if self.method == "exact" else 1.0 - gain * dt
             cache.update(dt=dt, a=np.ascontiguousarray(a), b=np.ascontiguousarray(1.0 - a))
@@ -122,11 +119,9 @@ class HighPass1:
 
 def check_lowpass(name: str, gain, method: str, dt: float) -> None:
     """Validate a first-order low-pass: positive gain, a known method, and gain * dt < 1 for Euler."""
-    _positive(name, gain)
-    _positive("dt_max", dt)
-    if method not in DISCRETISATIONS:
-        raise ValueError(f"discretisation must be one of {DISCRETISATIONS}, got {method!r}")
-    gain = np.asarray(gain, dtype=float)
+    checks.choice("discretisation", method, DISCRETISATIONS)
+    gain = checks.positive(name, gain)
+    checks.scalar("dt_max", dt)
     if method == "euler" and np.any(gain * dt >= 1.0):
         raise ValueError(
             f"{name} * dt must be below 1 for the explicit (forward Euler) integrator, got "
@@ -137,12 +132,13 @@ def check_lowpass(name: str, gain, method: str, dt: float) -> None:
 @dataclass(frozen=True)
 class LowPassParams:
     """Parameters of a detector built on a first-order low-pass K / (s + K): ``gain`` K, 1/s (scalar or
-    one per joint); ``dt_max``, the largest control step it must support, s; ``discretisation``:
+    one per joint); ``dt_max``, the largest control step it supports, s (a larger one is a fault; the
+    default 5 ms admits control rates down to 200 Hz); ``discretisation``:
     ``"exact"`` (zero-order-hold equivalent, any K dt) or ``"euler"`` (forward Euler, K dt < 1 checked
     here). Detectors subclass it, adding their own fields."""
 
     gain: float | tuple[float, ...] = 50.0
-    dt_max: float = 1e-3
+    dt_max: float = 5e-3
     discretisation: str = "exact"
 
     def __post_init__(self) -> None:

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bdob_gym.detectors import checks
 from bdob_gym.detectors.band import BandPassDetector, check_band
-from bdob_gym.detectors.filters import _positive
 
 
 @dataclass(frozen=True)
@@ -32,12 +32,12 @@ class FixedBandParams:
     order: int = 1
     w_low: float = 10.0
     inertia: tuple[float, ...] | None = None
-    dt_max: float = 1e-3
+    dt_max: float = 5e-3
     discretisation: str = "exact"
 
     def __post_init__(self) -> None:
         check_band(self)
-        _positive("w_low", self.w_low)
+        checks.scalar("w_low", self.w_low)
 
 
 class FixedBandDOB(BandPassDetector):

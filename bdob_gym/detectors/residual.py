@@ -95,7 +95,7 @@ class Increment:
 
     def step_packed(self, S: np.ndarray, dt: float, dq, tau, terms) -> None:
         """One compiled call: the increment and the low-pass on the packed state."""
-        if self._ab_dt is None or abs(dt - self._ab_dt) > 1e-12 * dt:
+        if self._ab_dt is None or not abs(dt - self._ab_dt) <= 1e-12 * dt:  # NaN recomputes
             S[kernels.A] = self._lowpass.pole(dt)
             S[kernels.B] = self._lowpass._cache["b"]
             self._ab_dt = dt
@@ -108,7 +108,7 @@ class Increment:
 
     def step_band(self, S: np.ndarray, H: np.ndarray, dt: float, dq, tau, terms, V: float, U: float) -> None:
         """`step_packed` then the band's high-pass (`kernels.band_highpass` into ``H``), in one call."""
-        if self._ab_dt is None or abs(dt - self._ab_dt) > 1e-12 * dt:
+        if self._ab_dt is None or not abs(dt - self._ab_dt) <= 1e-12 * dt:  # NaN recomputes
             S[kernels.A] = self._lowpass.pole(dt)
             S[kernels.B] = self._lowpass._cache["b"]
             self._ab_dt = dt

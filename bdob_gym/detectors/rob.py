@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bdob_gym.detectors import kernels
+from bdob_gym.detectors import checks, kernels
 from bdob_gym.detectors.base import Detector, Recording
 from bdob_gym.detectors.filters import LowPass1, LowPassParams
 from bdob_gym.detectors.residual import Increment, slice_terms
@@ -40,10 +40,16 @@ class ROB(Detector):
     Params = RobParams
 
     def _setup(self) -> None:
-        gain = np.broadcast_to(np.asarray(self.params.gain, dtype=float), (self.robot.dof,)).copy()
+        gain = checks.per_joint("gain", self.params.gain, self.robot.dof)
         self.filter = LowPass1(gain, self.params.discretisation)
         self.increment = Increment("momentum", np.zeros(self.robot.dof))
         self.r = np.zeros(self.robot.dof)
+
+    @property
+    def warmup_s(self) -> float:
+        """3 / K_R: the residual restarts in steady state (q'' = 0), 95 % settled after three time
+        constants."""
+        return 3.0 / float(np.min(self.filter.gain))
 
     def _init(self, t, q, dq, tau, terms: NominalTerms) -> np.ndarray:
         self.increment.init(dq, terms)

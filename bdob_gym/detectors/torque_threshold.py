@@ -92,6 +92,11 @@ class TorqueThreshold(Detector):
     def _default_stop(self) -> StopRule:
         return StopRule(thresholds=self.vendor.copy())
 
+    @property
+    def warmup_s(self) -> float:
+        """Unfiltered: 0 (only the restart sample, whose q''_est is 0, is flagged); filtered: 3 / K."""
+        return 0.0 if self.filter is None else 3.0 / float(np.min(self.filter.gain))
+
     def _init(self, t, q, dq, tau, terms: NominalTerms) -> np.ndarray:
         self.dq = np.array(dq, dtype=float)
         self.y = np.array(terms.Cdq + terms.G + terms.friction - tau, dtype=float)  # q'' = 0

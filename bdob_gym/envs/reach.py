@@ -209,8 +209,9 @@ class ReachEnv(gym.Env):
 
     def step(self, action):
         action = np.asarray(action, dtype=float)
-        if action.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
+        # a NaN would reach MuJoCo, which zeroes the torques: the arm would fall limp without a word
+        if action.shape != self.action_space.shape or not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be finite with shape {self.action_space.shape}, got {action!r}")
         velocity = np.clip(action, -1.0, 1.0) * self.action_scale * self.robot.dq_max
         sim, plant, driver = self.sim, self.sim.plant, self.driver
         excess_total, false_stop, peak = 0.0, 0.0, 0.0
