@@ -188,3 +188,36 @@ def test_complex_arrays_and_bool_time_are_faults(name):
     assert out.alarm and "tau_cmd" in out.fault
     with pytest.raises(ValueError, match="complex"):
         Recording(t=np.arange(3.0), q=np.ones((3, 2)) + 0j, dq=np.ones((3, 2)), tau=np.ones((3, 2)))
+
+
+@pytest.mark.parametrize("name", ["rob", "fixed_band_dob", "bdob"])
+def test_restart_transient_ends_within_the_warm_up(name):
+    """A NaN at 10 points of the panda's paper cycle: every threshold crossing the restart causes (beyond
+    the clean run's alarms) lies inside the flagged warm-up."""
+    from bdob_gym.detectors import calibrate
+    from bdob_gym.simulation import ArmSimulation
+    from tests.helpers import paper_cycle, record
+
+    robot = robots.make("panda")
+    sim = ArmSimulation(
+        robot, model_error="moderate", sensors="realistic", trajectory=paper_cycle(robot), horizon_s=6
+    )
+    rec = record(sim, 6000, seed=0)[0]
+    det = detectors.make(name, robot)
+    calibrate(det, [rec])
+    clean = det.evaluate(rec)
+    latest = 0.0
+    for k0 in range(500, 5500, 500):
+        dq = rec.dq.copy()
+        dq[k0, 0] = np.nan
+        out = det.evaluate(Recording(rec.t, rec.q, dq, rec.tau))
+        crossing = np.any(np.abs(out.signal) > det.thresholds, axis=1) & ~clean.alarm
+        crossing[: k0 + 1] = False
+        hits = np.flatnonzero(crossing)
+        latest = max(latest, (hits[-1] - k0) * 1e-3 if len(hits) else 0.0)
+        assert not np.any(out.alarm & (out.fault == "") & ~clean.alarm)
+    print(
+        f"{name}: latest restart crossing {latest * 1e3:.0f} ms after the fault, "
+        f"warm-up {det.warmup_s * 1e3:.0f} ms"
+    )
+    assert latest < det.warmup_s
