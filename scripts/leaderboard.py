@@ -1,4 +1,4 @@
-"""Regenerate LEADERBOARD.md: every built-in detector (plus any ``--extra module:Class``) on standard-v0.
+"""Regenerate LEADERBOARD.md: every built-in detector (plus any ``--extra module:Class``) on standard-v1.
 
     python scripts/leaderboard.py [--workers 2] [--out runs/standard-v0] [--extra my_pkg.det:MyDetector]
 
@@ -24,14 +24,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--suite", default="standard-v0")
+    parser.add_argument("--suite", default="standard-v1")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--out", default="runs/standard-v0")
+    parser.add_argument("--out", default=None, help="run folder (default runs/<suite>)")
     parser.add_argument("--extra", action="append", default=[], help="plugin detector, module:Class")
     args = parser.parse_args()
     suite = benchmark.make(args.suite)
     names = list(BUILTIN) + args.extra
-    out = Path(args.out)
+    out = Path(args.out or f"runs/{args.suite}")
     started = time.perf_counter()
     rows = benchmark.run(suite, names, out, executor=runner.LocalExecutor(args.workers), resume=True)
     elapsed = time.perf_counter() - started
@@ -51,7 +51,7 @@ def main() -> None:
     (out / "timing.json").write_text(json.dumps(timing, indent=1))
     text = report.markdown(table, f"bdob-gym leaderboard: {suite.name} (version {suite.version})")
     text += (
-        f"\n{suite.description}.\n\nCommand: `python scripts/leaderboard.py --workers {args.workers}`. "
+        f"\n{suite.description}.\n\nCommand: `python scripts/leaderboard.py --suite {suite.name} --workers {args.workers}`. "
         f"This run: {elapsed / 60:.1f} min wall with {args.workers} workers on a 2-core machine (CPU time: "
         f"recording {record / 60:.1f} min, closed loop {closed / 60:.1f} min, "
         f"replay scoring {replay:.1f} s); "

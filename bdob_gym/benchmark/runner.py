@@ -165,11 +165,14 @@ def calibrate_key(key: str, scenarios: tuple[Scenario, ...], detector_names: lis
     return out
 
 
-def score_scenario(scenario: Scenario, detector_names: list[str], calibration: dict) -> list[dict]:
+def score_scenario(
+    scenario: Scenario, detector_names: list[str], calibration: dict, closed_loop: str = "all"
+) -> list[dict]:
     """Record ``scenario`` once, replay it through every detector at every threshold scale, then run it
     closed-loop from each detector's first alarm at the calibrated thresholds.
 
-    ``calibration`` is the result of `calibrate_key` for the scenario's calibration key."""
+    ``calibration`` is the result of `calibrate_key` for the scenario's calibration key; ``closed_loop``
+    is the suite's `Suite.closed_loop` rule."""
     thresholds, errors = calibration["thresholds"], calibration["errors"]
     started = time.perf_counter()
     recorded = episodes.run(scenario)
@@ -205,17 +208,34 @@ def score_scenario(scenario: Scenario, detector_names: list[str], calibration: d
     collisions = [c for c in recorded.contacts if c.collision]
     if collisions and first_alarm:
         started = time.perf_counter()
-        closed = _closed_loops(scenario, first_alarm)
+        closed = (
+            _closed_loops(scenario, first_alarm)
+            if _needs_closed_loop(scenario, collisions, closed_loop)
+            else dict.fromkeys(first_alarm, recorded)
+        )
         elapsed = time.perf_counter() - started
         for name, episode in closed.items():
             rows[name]["closed"] = _closed(
                 episode, collisions, rows[name]["collisions"], rec.t, first_alarm[name]
             )
+            if episode is recorded:
+                rows[name]["closed"]["source"] = "open loop"
             rows[name]["closed_loop_s"] = elapsed / len(closed)
     for row in rows.values():
         if row["status"] == "ok" and "closed" not in row:
             row["closed"] = {"stop_time": None, "collisions": []}
     return list(rows.values())
+
+
+def _needs_closed_loop(scenario: Scenario, collisions: list, rule: str) -> bool:
+    """``rule="all"``: every episode with a collision. ``rule="quasi_static"`` (standard-v1): where it can
+    change a version-1 score, test episodes with a push or a clamp (the harm metrics); elsewhere
+    (validation episodes, transient impacts only, whose peak comes before any stop can act) the
+    closed-loop fields of version 0 are taken from the open-loop recording and marked
+    ``"source": "open loop"``."""
+    if rule == "all":
+        return True
+    return scenario.split == "test" and any(c.kind in QUASI_STATIC for c in collisions)
 
 
 def _closed_loops(scenario: Scenario, first_alarm: dict[str, int | None]) -> dict[str, episodes.Episode]:
@@ -507,7 +527,7 @@ def _run_locked(
     for scenario in suite.tests:
         missing = [d for d in detector_names if (scenario.key, d) not in done]
         if missing:
-            jobs.append((scenario, missing, thresholds[scenario.calibration_key]))
+            jobs.append((scenario, missing, thresholds[scenario.calibration_key], suite.closed_loop))
     with bar(total=len(jobs), desc="score", unit="episode") as pbar:
 
         def store(rows: list[dict]) -> None:

@@ -59,6 +59,9 @@ class Suite:
     tests: tuple[Scenario, ...]
     calibration_episodes: int = 2
     calibration_s: float = 3.0
+    closed_loop: str = "all"
+    """Which episodes run closed loop: ``all`` with a collision, or ``quasi_static`` (see
+    `bdob_gym.benchmark.runner`)."""
 
     def __post_init__(self) -> None:
         keys = [s.key for s in self.tests]
@@ -67,6 +70,8 @@ class Suite:
         bad = {s.split for s in self.tests} - set(SPLITS)
         if bad:
             raise ValueError(f"suite {self.name!r}: unknown split(s) {sorted(bad)}; known: {SPLITS}")
+        if self.closed_loop not in ("all", "quasi_static"):
+            raise ValueError(f"closed_loop must be 'all' or 'quasi_static', got {self.closed_loop!r}")
 
     @property
     def has_validation(self) -> bool:
@@ -206,34 +211,35 @@ V1_ERRORS = ("exact", "moderate", "paper")
 V1_SENSORS = ("ideal", "realistic", "faulty")
 V1_CONTACTS = ("transient", "quasi_static", "mixed")
 V1_CALIBRATION_S = 60.0
-V1_FREE_S = 64.0
+V1_FREE_S = 20.0
 
 
 def standard_v1() -> Suite:
     """The headline suite (version 1 of the protocol, `bdob_gym.benchmark.runner`).
 
-    Per catalogue robot, per model error x sensor preset (9 combinations), 3 test physical robots and 1
+    Per catalogue robot, per model error x sensor preset (9 combinations), 2 test physical robots and 1
     validation physical robot, each calibrated on ``V1_CALIBRATION_S`` of its own collision-free motion
-    on the same task. Per test robot: one 4 s episode per contact preset (transient, quasi-static,
-    mixed) and two ``V1_FREE_S`` collision-free episodes, so that each robot has about an hour of
-    collision-free test time; the validation robots get one of each."""
+    on the same task. Per physical robot: one 6 s episode per contact preset (transient, quasi-static,
+    mixed) and one ``V1_FREE_S`` collision-free episode. Closed loop on the test episodes with a push or
+    a clamp. Sized to the simulation throughput of a 2-core machine (README: about 30 min with 2 workers)."""
     tests = []
     for robot in CATALOGUE:
         common = ([robot], [_task(robot)], ["normal"], V1_ERRORS, V1_SENSORS)
-        tests += _grid(*common, V1_CONTACTS, 4.0, [1, 2, 3])
-        tests += _grid(*common, ["off"], V1_FREE_S, [1, 2, 3], repeats=2)
-        tests += _grid(*common, V1_CONTACTS, 4.0, [101], split="val")
+        tests += _grid(*common, V1_CONTACTS, 6.0, [1, 2])
+        tests += _grid(*common, ["off"], V1_FREE_S, [1, 2])
+        tests += _grid(*common, V1_CONTACTS, 6.0, [101], split="val")
         tests += _grid(*common, ["off"], V1_FREE_S, [101], split="val")
     return Suite(
         "standard-v1",
         "1",
         "Every catalogue robot x model error (exact, moderate, paper) x sensors (ideal, realistic, "
-        "faulty): 3 test and 1 validation physical robots each, calibrated on 60 s of their own "
-        "collision-free motion; per robot 4 s episodes with transient, quasi-static and mixed contacts "
-        "and 2 x 64 s of collision-free motion",
+        "faulty): 2 test and 1 validation physical robots each, calibrated on 60 s of their own "
+        "collision-free motion; per physical robot 6 s episodes with transient, quasi-static and mixed "
+        "contacts and 20 s of collision-free motion",
         tuple(tests),
         calibration_episodes=1,
         calibration_s=V1_CALIBRATION_S,
+        closed_loop="quasi_static",
     )
 
 
