@@ -51,7 +51,8 @@ def main() -> None:
     (out / "timing.json").write_text(json.dumps(timing, indent=1))
     text = report.markdown(table, f"bdob-gym leaderboard: {suite.name} (version {suite.version})")
     text += (
-        f"\n{suite.description}.\n\nCommand: `python scripts/leaderboard.py --suite {suite.name} --workers {args.workers}`. "
+        f"\n{suite.description}.\n\n"
+        f"Command: `python scripts/leaderboard.py --suite {suite.name} --workers {args.workers}`. "
         f"This run: {elapsed / 60:.1f} min wall with {args.workers} workers on a 2-core machine (CPU time: "
         f"recording {record / 60:.1f} min, closed loop {closed / 60:.1f} min, "
         f"replay scoring {replay:.1f} s); "
