@@ -80,7 +80,9 @@ def is_observable(contact) -> bool:
     if is_base(contact):
         return False
     peak = getattr(contact, "tau_ext_peak", None)
-    return peak is None or float(np.max(np.abs(peak))) >= OBSERVABLE_FLOOR_NM
+    if peak is None or not len(peak):  # no true torque recorded: counted observable
+        return True
+    return float(np.max(np.abs(peak))) >= OBSERVABLE_FLOOR_NM
 
 
 def alarm_runs(alarm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -209,7 +209,13 @@ def score_scenario(
     if collisions and first_alarm:
         started = time.perf_counter()
         closed = (
-            _closed_loops(scenario, first_alarm)
+            _closed_loops(
+                scenario,
+                first_alarm,
+                lambda name: detectors.make(
+                    name, robot, nominal=nominal, stop=StopRule(thresholds=np.array(thresholds[name]))
+                ),
+            )
             if _needs_closed_loop(scenario, collisions, closed_loop)
             else dict.fromkeys(first_alarm, recorded)
         )
@@ -238,7 +244,13 @@ def _needs_closed_loop(scenario: Scenario, collisions: list, rule: str) -> bool:
     return scenario.split == "test" and any(c.kind in QUASI_STATIC for c in collisions)
 
 
-def _closed_loops(scenario: Scenario, first_alarm: dict[str, int | None]) -> dict[str, episodes.Episode]:
+def _closed_loops(
+    scenario: Scenario, first_alarm: dict[str, int | None], make: Callable[[str], object]
+) -> dict[str, episodes.Episode]:
+    """The closed loop of every detector: branched from the open loop at its first alarm, or (robosuite
+    tasks, which cannot branch) rerun with the detector (``make(name)``) stopping the arm."""
+    if scenario.task.startswith(episodes.ROBOSUITE_PREFIX):
+        return {name: episodes.closed_loop(scenario, make(name)) for name in first_alarm}
     return episodes.closed_loops(scenario, first_alarm)
 
 

@@ -86,19 +86,27 @@ def run(scenario: Scenario, detector: Detector | None = None) -> Episode:
         stop_time = env._stop_time
     finally:
         env.set_detector(None)
-    contacts = tuple(
-        Contact(
-            kind=c.event.kind,
-            region=c.event.region,
-            link=c.event.link,
-            onset=float(first),
-            end=float(last),
-            peak_force=float(peak),
-            limit=REGIONS[c.event.region].limit(transient=c.event.kind == "transient"),
-            collision=c.event.is_collision,
+    infos = labels["infos"]
+    times = np.array([info["t"] for info in infos])
+    tau_ext = np.array([info["tau_ext"] for info in infos])
+    contacts = []
+    for c, first, last, peak in touches:
+        during = (times >= first - 1e-9) & (times <= last + 1e-9)
+        contacts.append(
+            Contact(
+                kind=c.event.kind,
+                region=c.event.region,
+                link=c.event.link,  # the intended link: robosuite's contacts are not labelled by impulse
+                onset=float(first),
+                end=float(last),
+                peak_force=float(peak),
+                limit=REGIONS[c.event.region].limit(transient=c.event.kind == "transient"),
+                collision=c.event.is_collision,
+                intended_link=c.event.link,
+                tau_ext_peak=tuple(np.max(np.abs(tau_ext[during]), axis=0)) if during.any() else (),
+            )
         )
-        for c, first, last, peak in touches
-    )
+    contacts = tuple(contacts)
     return Episode(
         recording=rec, contacts=contacts, sensor_fault=np.asarray(labels["fault"]), stop_time=stop_time
     )
