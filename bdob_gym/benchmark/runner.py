@@ -434,7 +434,7 @@ class RayExecutor:
         self.ray = ray
         if not ray.is_initialized():
             ray.init(
-                address=address,
+                address=address or "local",  # never join a cluster that merely happens to run here
                 num_cpus=workers if address is None else None,
                 ignore_reinit_error=True,
                 log_to_driver=False,
