@@ -25,7 +25,7 @@ from numba import njit
 from bdob_gym.plant_kernels import computed_torque, quintic_sample
 from bdob_gym.robots.robot import Robot
 from bdob_gym.robots.scene import build_scene
-from bdob_gym.sensors import NOISE_BLOCK, _measure
+from bdob_gym.sensors import NOISE_BLOCK, _add_settled_drift, _measure
 
 
 def _load_lib() -> ctypes.CDLL:
@@ -132,6 +132,8 @@ def free_block(
     row,
     scales,
     mode,
+    drift_where,
+    drift_value,
     q_m,
     dq_m,
     M,
@@ -145,7 +147,8 @@ def free_block(
     out_true_dq,
 ):  # pragma: no cover - compiled
     """``steps`` free control steps from sample ``k0`` (the state in ``q_m``, ``dq_m``, ``M``, ``h``,
-    ``fr``): reference, computed torque, one physics step, sensors, nominal terms; writes sample
+    ``fr``): reference, computed torque, one physics step, sensors (plus the settled drifts' constants,
+    `bdob_gym.sensors.Sensors.settled_drift`), nominal terms; writes sample
     ``k0 + j + 1`` to row ``j`` of the outputs and leaves the last sample's state in the inputs. Returns the
     time of the last controller call (the controller's integral clock)."""
     n = q_m.shape[0]
@@ -165,6 +168,7 @@ def free_block(
             m_addr, d_addr, tau, ctrl, qvel, qacc, applied, neg_coulomb, acc_factor, v_eps, frictionless
         )
         _measure(tau, qpos[:n], qvel[:n], noise, row + j, scales, q_prev, mode, meas)
+        _add_settled_drift(meas, drift_where, drift_value)
         for i in range(n):
             q_m[i] = meas[0, i]
             dq_m[i] = meas[1, i]

@@ -201,6 +201,14 @@ def _measure(tau_J, q, dq, noise, row, scales, q_prev, mode, out):  # pragma: no
             out[1, i] = 0.0
 
 
+@njit(cache=True)
+def _add_settled_drift(out, where, value):  # pragma: no cover - compiled
+    """``out[where[r, 0], where[r, 1]] += value[r]`` for each row r in order: the constant that each drift
+    whose ramp is over adds, in the fault order of `Sensors._inject` (rows of ``out``: q, dq, tau)."""
+    for r in range(value.shape[0]):
+        out[where[r, 0], where[r, 1]] += value[r]
+
+
 def _is_vector(value, n: int) -> bool:
     return type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,)
 
@@ -219,6 +227,7 @@ class Sensors:
         self._last: dict[str, np.ndarray] = {}
         self._stuck: dict[int, float] = {}
         self._q_prev: np.ndarray | None = None
+        self._windows = np.zeros((0, 2), dtype=np.int64)
         self._pack()
 
     def _pack(self) -> None:
@@ -255,6 +264,7 @@ class Sensors:
         self.offset = own.uniform(-s.torque_offset_nm, s.torque_offset_nm, n)
         self.gain = 1.0 + own.uniform(-s.torque_gain_error, s.torque_gain_error, n)
         self.faults = self._schedule(rng, horizon_s)
+        self._windows = self._fault_windows()
         self._last, self._stuck, self._q_prev = {}, {}, None
         self._pack()
         return self.faults
@@ -276,6 +286,58 @@ class Sensors:
                 magnitude = 0.0
             faults.append(Fault(kind, channel, joint, float(t), duration, float(magnitude)))
         return tuple(faults)
+
+    def _fault_windows(self) -> np.ndarray:
+        """Per fault, the samples [a, b) (sample k at t = k dt) on which `_inject` does more than add a
+        settled drift's constant: the fault acts (`_acts`), or a drift ramps. The same float tests as
+        `_inject`, sample by sample around the fault; (0, 0) where no sample meets them."""
+        windows = np.zeros((len(self.faults), 2), dtype=np.int64)
+        dt = self.dt
+        for i, f in enumerate(self.faults):
+            first = max(0, math.floor((f.t_start - 1e-9) / dt) - 1)
+            end = math.ceil((f.t_start + max(f.duration, dt)) / dt) + 2
+            special = [
+                k
+                for k in range(first, end)
+                if self._acts(f, k * dt)
+                or (f.kind == "drift" and k * dt >= f.t_start and k * dt - f.t_start < f.duration)
+            ]
+            if special:
+                windows[i] = special[0], special[-1] + 1
+        return windows
+
+    def clean_samples(self, k: int, limit: int) -> int:
+        """How many of the samples k + 1, ..., k + ``limit``, in a row from k + 1, no fault changes except
+        by the constants of settled drifts (`settled_drift`): the samples that a compiled block may take."""
+        m = limit
+        for a, b in self._windows:
+            if b <= k + 1 or a >= b:
+                continue
+            if a <= k + 1:
+                return 0
+            m = min(m, int(a) - k - 1)
+        return m
+
+    def settled_drift(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The drifts whose ramp is over by sample k, in fault order: (channel row, joint) pairs (rows
+        q, dq, tau) and the constant each adds, ``magnitude * duration`` (`_add_settled_drift`)."""
+        rows = [
+            (CHANNELS.index(f.channel), f.joint, f.magnitude * f.duration)
+            for f, (_, b) in zip(self.faults, self._windows, strict=True)
+            if f.kind == "drift" and b <= k
+        ]
+        where = np.array([r[:2] for r in rows], dtype=np.int64).reshape(-1, 2)
+        return where, np.array([r[2] for r in rows], dtype=float)
+
+    def skipped_to(self, t: float, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> None:
+        """The state that `read` leaves, after a compiled block whose last sample (at ``t``) measured
+        ``q``, ``dq``, ``tau`` (the block's samples are clean: `clean_samples`): the last values a dropout
+        repeats, the previous encoder reading, no stuck value of a fault that no longer acts."""
+        self._q_prev = q
+        if self.faults:
+            self._last = {"q": q.copy(), "dq": dq.copy(), "tau": tau.copy()}
+            for i in [i for i in self._stuck if not self._acts(self.faults[i], t)]:
+                del self._stuck[i]
 
     def read(self, t: float, q: np.ndarray, dq: np.ndarray, tau_J: np.ndarray) -> dict[str, np.ndarray]:
         """Measured ``q`` (rad), ``dq`` (rad/s) and ``tau`` (N m) at time ``t`` from the true values."""

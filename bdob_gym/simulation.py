@@ -217,8 +217,15 @@ class ArmSimulation:
 
     def can_advance_free(self) -> bool:
         """Whether `advance_free` applies now: fast physics, computed torque on a point-to-point task, not
-        stopped, no sensor faults, not right after a reset, no body part placed."""
-        return (
+        stopped, the next sample free of sensor faults (`free_steps`), not right after a reset, no body part
+        placed."""
+        return self.free_steps(1) == 1
+
+    def free_steps(self, limit: int) -> int:
+        """How many of the next ``limit`` control steps `advance_free` may take: 0 unless it applies now,
+        else up to the next sample that a sensor fault changes other than by a settled drift's constant
+        (`bdob_gym.sensors.Sensors.clean_samples`)."""
+        if not (
             self.physics == "fast"
             and self._sample is not None
             and not self.fine
@@ -226,23 +233,27 @@ class ArmSimulation:
             and not self.plant._fresh
             and self.controller.mode == "computed_torque"
             and not self.controller.stopped
-            and not self.sensors.faults
             and hasattr(self.controller.reference, "kernel_arrays")
             and np.isfinite(
                 self._sample.signals.q @ self._sample.signals.q
                 + self._sample.signals.dq @ self._sample.signals.dq
             )
-        )
+        ):
+            return 0
+        return self.sensors.clean_samples(self.step_index, limit)
 
     def advance_free(self, steps: int, out: dict[str, np.ndarray], row: int) -> Sample:
         """Take ``steps`` control steps with no contact in compiled code (`bdob_gym.fastpath.free_block`),
         the same arithmetic as ``steps`` calls of `step` on fast physics; sample ``k`` of the run goes to row
         ``row + k - 1`` of ``out``'s arrays ``q``, ``dq``, ``tau``, ``tau_cmd`` (measured) and ``true_q``,
-        ``true_dq``. Requires `can_advance_free`."""
+        ``true_dq``. Requires ``free_steps(steps) == steps``: the samples are free of sensor faults but for
+        the constants of settled drifts, which the compiled sensor model adds."""
         from bdob_gym.fastpath import DISABLE_CONTACT, free_block
         from bdob_gym.nominal import COULOMB_VELOCITY
         from bdob_gym.sensors import NOISE_BLOCK
 
+        if self.free_steps(steps) < steps:
+            raise ValueError(f"advance_free({steps}): only {self.free_steps(steps)} free steps from here")
         plant, sensors, controller, nominal = self.plant, self.sensors, self.controller, self.mj_nominal
         model, data = plant.model, plant.data
         model.opt.timestep = self.control_dt
@@ -255,6 +266,7 @@ class ArmSimulation:
         q_m = np.array(self._sample.signals.q, dtype=float)
         dq_m = np.array(self._sample.signals.dq, dtype=float)
         mode = 0 if sensors._drive else 1
+        drift_where, drift_value = sensors.settled_drift(self.step_index + 1)
         t_last = controller._t_last
         done = 0
         while done < steps:
@@ -295,6 +307,8 @@ class ArmSimulation:
                 sensors._row,
                 sensors._scales,
                 mode,
+                drift_where,
+                drift_value,
                 q_m,
                 dq_m,
                 self._cM,
@@ -316,7 +330,7 @@ class ArmSimulation:
         plant.peak_contact_force = 0.0
         self.step_index += steps
         q_meas, dq_meas, tau_meas = out["q"][last].copy(), out["dq"][last].copy(), out["tau"][last].copy()
-        sensors._q_prev = q_meas
+        sensors.skipped_to(self.time, q_meas, dq_meas, tau_meas)
         self._finite = {"q": q_meas, "dq": dq_meas}
         signals = Signals(
             t=self.time, dt=self.control_dt, q=q_meas, dq=dq_meas, tau=tau_meas, tau_cmd=tau_cmd

@@ -4,9 +4,11 @@ For keti7 and panda, side by side in one run: the time of `bdob_gym.benchmark.ep
 quick-suite-like episode (fast and reference physics) against 4000 bare ``mj_step`` calls of the same
 arm's scene at 1 ms with Euler and no controller, and their ratio; fastest of ``--repeat`` interleaved
 repetitions. Also the cost of the closed loops of three stop indices by `episodes.closed_loops` against
-three `closed_loop`-like reruns from t = 0.
+three `closed_loop`-like reruns from t = 0. ``--sensors``: instead, the CPU time per simulated second of
+a 20 s collision-free episode with ``realistic`` and with ``faulty`` sensors, for every catalogue arm
+but planar2.
 
-    python scripts/bench_throughput.py [--repeat 3]
+    python scripts/bench_throughput.py [--repeat 3] [--sensors]
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import time
 import mujoco
 
 from bdob_gym.benchmark import episodes
-from bdob_gym.benchmark.suites import Scenario
+from bdob_gym.benchmark.suites import Scenario, _task
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.scene import build_scene
 
@@ -59,10 +61,31 @@ def bench(robot: str, repeat: int) -> str:
     )
 
 
+def sensor_cost(robot: str, repeat: int) -> str:
+    """CPU ms per simulated second of a 20 s collision-free episode, per sensor preset (fastest of
+    ``repeat``)."""
+    parts = []
+    for sensors in ("realistic", "faulty"):
+        scenario = Scenario(robot, _task(robot), "normal", "moderate", sensors, "off", 20.0, 1, 1)
+        episodes.run(scenario)  # compile, warm
+        best = float("inf")
+        for _ in range(repeat):
+            t0 = time.process_time()
+            episodes.run(scenario)
+            best = min(best, time.process_time() - t0)
+        parts.append(f"{sensors} {best / scenario.duration_s * 1e3:.0f} ms/sim-s")
+    return f"{robot}: " + " | ".join(parts)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--sensors", action="store_true", help="CPU per simulated second by sensor preset")
     args = parser.parse_args()
+    if args.sensors:
+        for robot in ("keti7", "panda", "iiwa", "ur5e", "kinova3", "jaco"):
+            print(sensor_cost(robot, args.repeat), flush=True)
+        return
     for robot in ("keti7", "panda"):
         print(bench(robot, args.repeat), flush=True)
 

@@ -5,12 +5,15 @@ branched from the open loop equal to reruns."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from bdob_gym import detectors, robots
+from bdob_gym import sensors as sensors_mod
 from bdob_gym.benchmark import episodes
-from bdob_gym.benchmark.suites import Scenario
+from bdob_gym.benchmark.suites import Scenario, _task
 from bdob_gym.contacts import REGIONS, ContactSpec
 from bdob_gym.envs.stop_signal import StopSignalEnv
 from bdob_gym.fastpath import MjNominal
@@ -55,6 +58,44 @@ def test_compiled_free_steps_equal_stepping():
         np.testing.assert_array_equal(out["q"][k], sample.signals.q)
         np.testing.assert_array_equal(out["tau"][k], sample.signals.tau)
     np.testing.assert_array_equal(last.signals.dq, sample.signals.dq)
+
+
+def _faulty_episode(name: str, velocity: str, compiled: bool) -> tuple[episodes.Episode, StopSignalEnv, int]:
+    spec = dataclasses.replace(
+        sensors_mod.preset("faulty"), velocity=velocity, faults=sensors_mod.FaultSpec(rate_per_s=8.0)
+    )
+    env = StopSignalEnv(
+        name,
+        task=_task(name),
+        model_error="moderate",
+        sensors=spec,
+        contacts=episodes.contact_spec("transient"),
+        default_steps=3000,
+        hold_after_stop_s=np.inf,
+    )
+    blocks = []
+    if compiled:
+        advance = env.advance_free
+        env.advance_free = lambda m, out, row: (blocks.append(m), advance(m, out, row))  # type: ignore
+    else:
+        env.free_steps = lambda limit: 0  # type: ignore[method-assign]
+    return episodes.run_env(env, seed=2, plant_seed=1), env, sum(blocks)
+
+
+@pytest.mark.parametrize("name, velocity", [("keti7", "drive"), ("panda", "drive"), ("keti7", "difference")])
+def test_faulty_episode_compiled_between_faults_equals_stepping(name, velocity):
+    """Compiled blocks between sensor faults (settled drifts folded in) record the per-step fast path
+    bit for bit, with every fault kind and a contact in the episode."""
+    compiled, env, block_steps = _faulty_episode(name, velocity, compiled=True)
+    stepped = _faulty_episode(name, velocity, compiled=False)[0]
+    horizon = compiled.recording.t[-1]
+    kinds = {f.kind for f in env.sim.sensors.faults if f.t_start < horizon}
+    assert kinds == set(sensors_mod.FAULT_KINDS)
+    assert compiled.contacts and block_steps > len(compiled.recording.t) // 2
+    for key in ("q", "dq", "tau", "tau_cmd"):
+        np.testing.assert_array_equal(getattr(compiled.recording, key), getattr(stepped.recording, key))
+    np.testing.assert_array_equal(compiled.sensor_fault, stepped.sensor_fault)
+    assert compiled.sensor_fault.any()
 
 
 @pytest.mark.parametrize("name", ["keti7", "panda"])

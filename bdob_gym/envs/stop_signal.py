@@ -222,10 +222,12 @@ class StopSignalEnv(gym.Env):
 
     def free_steps(self, limit: int) -> int:
         """How many of the next ``limit`` control steps hold no contact event and can run compiled
-        (`advance_free`): 0 unless the simulation allows it."""
-        if self.driver.active is not None or not self.sim.can_advance_free():
+        (`advance_free`): 0 unless the simulation allows it, and no further than the next sensor fault
+        (`ArmSimulation.free_steps`)."""
+        if self.driver.active is not None:
             return 0
-        if not self.driver.events:
+        limit = self.sim.free_steps(limit)
+        if not self.driver.events or limit == 0:
             return limit
         onset, k, dt = self.driver.events[0].onset, self.sim.step_index, self.sim.control_dt
         m = 0
