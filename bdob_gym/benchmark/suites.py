@@ -211,31 +211,32 @@ V1_ERRORS = ("exact", "moderate", "paper")
 V1_SENSORS = ("ideal", "realistic", "faulty")
 V1_CONTACTS = ("transient", "quasi_static", "mixed")
 V1_CALIBRATION_S = 60.0
-V1_FREE_S = 20.0
+V1_FREE_S = 135.0
 
 
 def standard_v1() -> Suite:
     """The headline suite (version 1 of the protocol, `bdob_gym.benchmark.runner`).
 
-    Per catalogue robot, per model error x sensor preset (9 combinations), 2 test physical robots and 1
-    validation physical robot, each calibrated on ``V1_CALIBRATION_S`` of its own collision-free motion
-    on the same task. Per physical robot: one 6 s episode per contact preset (transient, quasi-static,
-    mixed) and one ``V1_FREE_S`` collision-free episode. Closed loop on the test episodes with a push or
-    a clamp. Sized to the simulation throughput of a 2-core machine (README: about 30 min with 2 workers)."""
+    Per catalogue robot and per model error x sensor preset (9 combinations): 3 test physical robots and
+    1 validation physical robot, each calibrated on ``V1_CALIBRATION_S`` of its own collision-free motion
+    on the same task, each with a ``V1_FREE_S`` collision-free episode (test: about an hour per robot with
+    the contact episodes' free time); test robots 1 and 2 and the validation robot with one 6 s episode
+    per contact preset (transient, quasi-static, mixed). Closed loop on the test episodes with a push or a
+    clamp."""
     tests = []
     for robot in CATALOGUE:
         common = ([robot], [_task(robot)], ["normal"], V1_ERRORS, V1_SENSORS)
         tests += _grid(*common, V1_CONTACTS, 6.0, [1, 2])
-        tests += _grid(*common, ["off"], V1_FREE_S, [1, 2])
+        tests += _grid(*common, ["off"], V1_FREE_S, [1, 2, 3])
         tests += _grid(*common, V1_CONTACTS, 6.0, [101], split="val")
         tests += _grid(*common, ["off"], V1_FREE_S, [101], split="val")
     return Suite(
         "standard-v1",
         "1",
         "Every catalogue robot x model error (exact, moderate, paper) x sensors (ideal, realistic, "
-        "faulty): 2 test and 1 validation physical robots each, calibrated on 60 s of their own "
-        "collision-free motion; per physical robot 6 s episodes with transient, quasi-static and mixed "
-        "contacts and 20 s of collision-free motion",
+        "faulty): 3 test and 1 validation physical robots each, calibrated on 60 s of their own "
+        "collision-free motion, each with 135 s of collision-free motion; 6 s episodes with transient, "
+        "quasi-static and mixed contacts on 2 of the test robots and on the validation robot",
         tuple(tests),
         calibration_episodes=1,
         calibration_s=V1_CALIBRATION_S,
