@@ -1,20 +1,24 @@
 """The fast physics path against the fine-step reference: the same nominal model, the same trajectory in
 compiled and stepped form, an exact-model phantom torque below 1 % of the smallest calibrated threshold
-(0.3 N m), transient impact peaks within 5 % of the reference for every body region, and closed loops
-branched from the open loop equal to reruns."""
+(0.3 N m), transient impact peaks within 5 % of the reference for every body region, ROB's and BdDOB's
+detection delays within 1 ms of the reference, faulty-sensor episodes with compiled blocks between faults
+equal to stepping, and closed loops branched from the open loop equal to reruns."""
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 import pytest
 
 from bdob_gym import detectors, robots
 from bdob_gym import sensors as sensors_mod
-from bdob_gym.benchmark import episodes
+from bdob_gym.benchmark import episodes, matching
+from bdob_gym.benchmark.runner import calibrated_thresholds, calibration_mask
 from bdob_gym.benchmark.suites import Scenario, _task
 from bdob_gym.contacts import REGIONS, ContactSpec
+from bdob_gym.detectors import StopRule
 from bdob_gym.envs.stop_signal import StopSignalEnv
 from bdob_gym.fastpath import MjNominal
 from bdob_gym.nominal import NominalModel
@@ -23,6 +27,8 @@ from bdob_gym.tasks import paper_cycle
 from tests.helpers import record
 
 PHANTOM_LIMIT_NM = 3e-3  # 1 % of the smallest calibrated threshold, 0.3 N m
+DELAY_TOLERANCE_MS = 1.0
+DELAY_ERROR = {"keti7": "paper", "panda": "moderate"}
 
 
 @pytest.mark.parametrize("name", ["keti7", "panda"])
@@ -149,3 +155,56 @@ def test_episode_tau_ext_is_zero_away_from_contacts_and_labels_by_impulse():
         touching[k0 : k1 + 1] = True
         assert np.max(np.abs(episode.tau_ext[k0 : k1 + 1]), axis=0) == pytest.approx(c.tau_ext_peak)
     assert not np.any(episode.tau_ext[~touching])
+
+
+@functools.cache
+def _calibrated(name: str) -> dict[str, np.ndarray]:
+    """ROB and BdDOB thresholds from one 2 s collision-free reference-physics run (the runner's rule)."""
+    scenario = Scenario(name, _task(name), "normal", DELAY_ERROR[name], "realistic", "off", 2.0, 99, 0)
+    free = episodes.run(scenario, physics="reference")
+    robot, nominal = episodes.robot_and_nominal(scenario)
+    batch = [(free.recording, nominal.terms_batch(free.recording.q, free.recording.dq))]
+    mask = [calibration_mask(free)]
+    return {
+        d: calibrated_thresholds(detectors.make(d, robot, nominal=nominal), batch, mask)[0]
+        for d in ("rob", "bdob")
+    }
+
+
+def _delays(scenario: Scenario, physics: str, thresholds: dict) -> dict[str, list]:
+    """Per detector, (onset s, detection delay ms or None) of each collision."""
+    episode = episodes.run(scenario, physics=physics)
+    robot, nominal = episodes.robot_and_nominal(scenario)
+    rec = episode.recording
+    terms = nominal.terms_batch(rec.q, rec.dq)
+    out = {}
+    for name, th in thresholds.items():
+        det = detectors.make(name, robot, nominal=nominal, stop=StopRule(thresholds=th))
+        result = det.evaluate(rec, terms)
+        m = matching.match(rec.t, result.alarm, result.fault != "", episode.contacts)
+        onsets = [c.onset for c in episode.contacts if c.collision]
+        out[name] = list(zip(onsets, m.delay_ms, strict=True))
+    return out
+
+
+@pytest.mark.parametrize("contacts", ["transient", "quasi_static"])
+@pytest.mark.parametrize("name", ["keti7", "panda"])
+def test_detection_delays_of_fast_physics_equal_reference(name, contacts):
+    """Per collision (matched by onset), ROB's and BdDOB's detection delays on fast physics equal those on
+    the fine-step reference within 1 ms, at thresholds calibrated on a collision-free reference run."""
+    thresholds = _calibrated(name)
+    detected = 0
+    for seed in (1, 2, 3):
+        error = DELAY_ERROR[name]
+        scenario = Scenario(name, _task(name), "normal", error, "realistic", contacts, 2.0, seed, 0)
+        fast, reference = _delays(scenario, "fast", thresholds), _delays(scenario, "reference", thresholds)
+        for det in thresholds:
+            assert len(fast[det]) == len(reference[det]), f"seed {seed}: other collisions"
+            for (t_f, d_f), (t_r, d_r) in zip(fast[det], reference[det], strict=True):
+                where = f"{det}, seed {seed}, collision at {t_r:.3f} s"
+                assert t_f == pytest.approx(t_r, abs=1e-6), where
+                assert (d_f is None) == (d_r is None), f"{where}: delay {d_f} ms fast, {d_r} ms reference"
+                if d_r is not None:
+                    assert abs(d_f - d_r) <= DELAY_TOLERANCE_MS + 1e-9, f"{where}: {d_f} vs {d_r} ms"
+                    detected += 1
+    assert detected >= 2
