@@ -13,6 +13,9 @@ and returns the share of the energy of each error term that lies below the bound
 
 from __future__ import annotations
 
+import atexit
+import os
+import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -146,10 +149,29 @@ def boundary_check(
     )
 
 
+_chain_folder: Path | None = None
+
+
+def _remove_folder(folder: Path, pid: int) -> None:
+    if os.getpid() == pid:  # not in a forked child, whose parent still reads the files
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _temporary_folder() -> Path:
+    """One ``bdob_chain*`` temporary folder per process, removed at exit (a robot reads its MJCF file
+    whenever a plant or nominal model is built from it, so the file must outlive the call)."""
+    global _chain_folder
+    if _chain_folder is None or not _chain_folder.is_dir():
+        _chain_folder = Path(tempfile.mkdtemp(prefix="bdob_chain"))
+        atexit.register(_remove_folder, _chain_folder, os.getpid())
+    return _chain_folder
+
+
 def roll_pitch_chain(n: int, directory: str | Path | None = None) -> Robot:
     """The first ``n`` joints of `keti7` (roll-pitch-roll-...) as a robot of its own, the distal joints
-    welded: the chains of Table 1 for n = 1..7. The MJCF is written to ``directory`` (a temporary one if
-    None) so that Pinocchio and MuJoCo read the same file."""
+    welded: the chains of Table 1 for n = 1..7. The MJCF is written to ``directory`` so that Pinocchio and
+    MuJoCo read the same file; without one, to a temporary folder that this process shares between calls
+    and removes when it exits."""
     keti7 = catalogue.make("keti7")
     if not isinstance(n, int) or not 1 <= n <= keti7.dof:
         raise ValueError(f"n must be an integer in 1..{keti7.dof}, got {n!r}")
@@ -158,7 +180,7 @@ def roll_pitch_chain(n: int, directory: str | Path | None = None) -> Robot:
         spec.delete(spec.joint(name))
     for name in keti7.actuator_names[n:]:
         spec.delete(spec.actuator(name))
-    folder = Path(directory) if directory is not None else Path(tempfile.mkdtemp(prefix="bdob_chain"))
+    folder = Path(directory) if directory is not None else _temporary_folder()
     path = folder / f"roll_pitch_{n}.xml"
     path.write_text(spec.to_xml())
     return catalogue.from_mjcf(

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import sys
 from pathlib import Path
@@ -21,6 +22,10 @@ EXAMPLES = """examples:
   bdob-gym evaluate runs/rl/ppo/model.zip --detector rob --strip strip.png
   bdob-gym demo --seed 3
 """
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def _list() -> None:
@@ -82,12 +87,20 @@ def _score(args) -> None:
     from bdob_gym.detectors import StopRule, calibrate
 
     robot = robots.make(args.robot)
-    rec, contact, interaction = logs.read_log(args.log, robot.dof)
+    rec, contact, interaction = logs.read_log(args.log, robot.dof, max_gap_s=args.max_gap_s)
     contacts = logs.contacts_from_labels(rec.t, contact, interaction)
-    given = json.loads(Path(args.thresholds).read_text()) if args.thresholds else {}
+    given = logs.read_thresholds(args.thresholds, robot.dof) if args.thresholds else {}
+    # with a thresholds file and no --detectors, score the file's detectors (not recalibrate the others)
+    names = _detector_names(args.detectors) if args.detectors or not given else list(given)
+    unset = [n for n in names if n not in given]
+    if given and unset:
+        raise ValueError(
+            f"{args.thresholds} has no thresholds for {', '.join(unset)} (it has {', '.join(given)}); "
+            "name only those with --detectors, or drop --thresholds to calibrate"
+        )
     first = contacts[0].onset if contacts else np.inf
     clean = rec.t < first
-    if not given and clean.sum() < 1000:
+    if unset and clean.sum() < 1000:
         raise ValueError(
             "no --thresholds and fewer than 1000 contact-free rows before the first contact to calibrate on"
         )
@@ -99,10 +112,10 @@ def _score(args) -> None:
         tau_cmd=None if rec.tau_cmd is None else rec.tau_cmd[clean],
     )
     results = []
-    for name in _detector_names(args.detectors):
+    for name in names:
         det = detectors.make(name, robot)
         if name in given:
-            det.stop = StopRule(thresholds=np.array(given[name], dtype=float))
+            det.stop = StopRule(thresholds=given[name])
         else:
             calibrate(det, [calibration])
         results.append(logs.score_log(det, rec, contacts))
@@ -155,7 +168,16 @@ def main(argv: list[str] | None = None) -> int:
     )
     score.add_argument("--robot", required=True, help="catalogue robot the log comes from")
     score.add_argument("--detectors", help="comma-separated names (default: all built-in)")
-    score.add_argument("--thresholds", help="JSON file: detector -> per-joint thresholds (else calibrated)")
+    score.add_argument(
+        "--thresholds",
+        help="JSON file: detector -> per-joint thresholds, or a score --out file (else calibrated)",
+    )
+    score.add_argument(
+        "--max-gap-s",
+        type=float,
+        default=0.1,
+        help="refuse a log whose t jumps by more than this, s (default 0.1): split it there",
+    )
     score.add_argument("--out", help="write the results as JSON here")
     repro = sub.add_parser("reproduce", help="reproduce the paper's cases and Table 1, beside its numbers")
     repro.add_argument("--out", default="runs/reproduction", help="output folder (default runs/reproduction)")
@@ -186,7 +208,10 @@ def main(argv: list[str] | None = None) -> int:
             from bdob_gym.demo import main as demo_main
 
             demo_main(seed=args.seed)
-    except (ValueError, FileNotFoundError) as exc:
-        print(f"bdob-gym: error: {exc}", file=sys.stderr)
+    except (ValueError, OSError) as exc:
+        # OSError: a missing or unwritable file, a full disk (ENOSPC); a bench run then resumes with --resume
+        full = getattr(exc, "errno", None) == errno.ENOSPC
+        hint = " (free space, then rerun with --resume)" if full else ""
+        print(f"bdob-gym: error: {_one_line(exc)}{hint}", file=sys.stderr)
         return 2
     return 0

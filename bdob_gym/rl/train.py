@@ -209,11 +209,23 @@ def env_factory(config: TrainConfig, thresholds: list[float] | None, **overrides
     )
 
 
+def check_model_file(path: Path) -> None:
+    """Refuse a model file that is not a zip archive before stable-baselines3 opens it.
+
+    SB3 model files unpickle parts of their content, so a file from an untrusted source can run code even
+    when it is a zip; this check only stops anything else (a bare pickle, a renamed file) early, with one
+    line."""
+    import zipfile
+
+    if not zipfile.is_zipfile(path):
+        raise ValueError(
+            f"{path} is not a zip file (bdob-gym train writes models as SB3 zip files); refusing to load it"
+        )
+
+
 def latest_checkpoint(out: Path) -> Path | None:
     """The checkpoint with the most steps in ``out/checkpoints``, or None."""
-    found = sorted(
-        (out / "checkpoints").glob("model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[-2])
-    )
+    found = sorted((out / "checkpoints").glob("model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[-2]))
     return found[-1] if found else None
 
 
@@ -243,13 +255,15 @@ def train(
             raise FileExistsError(f"{out} already holds a run; pass resume=True (--resume) or another folder")
         if {**saved.to_dict(), "timesteps": 0} != {**config.to_dict(), "timesteps": 0}:
             raise ValueError(f"{config_path} differs from the given configuration; resume needs the same one")
+    checkpoint = latest_checkpoint(out) if resume else None
+    if checkpoint is not None:
+        check_model_file(checkpoint)
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(config_path, json.dumps(config.to_dict(), indent=1))
     calib = calibration(config, out)
     thresholds = calib["thresholds"] if calib else None
 
     vec_cls = SubprocVecEnv if config.vec_env == "subproc" and config.n_envs > 1 else DummyVecEnv
-    checkpoint = latest_checkpoint(out) if resume else None
     vec_env = make_vec_env(
         env_factory(config, thresholds),
         n_envs=config.n_envs,
@@ -307,6 +321,7 @@ def load(model_path: Path | str):
     model_path = Path(model_path)
     if not model_path.is_file():
         raise FileNotFoundError(f"model {model_path} does not exist")
+    check_model_file(model_path)
     for folder in (model_path.parent, model_path.parent.parent):
         if (folder / "config.json").is_file():
             config = TrainConfig.from_dict(json.loads((folder / "config.json").read_text()))
@@ -320,4 +335,3 @@ def load(model_path: Path | str):
 def thresholds_of(folder: Path) -> list[float] | None:
     path = Path(folder) / "calibration.json"
     return json.loads(path.read_text())["thresholds"] if path.is_file() else None
-
