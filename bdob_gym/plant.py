@@ -26,6 +26,10 @@ from bdob_gym.plant_kernels import coulomb_midpoint
 from bdob_gym.robots.scene import Scene
 
 DISABLE_CONTACT = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+RUNTIME_FIELD_BYTES = 1 << 18
+"""Model arrays up to this size (every per-body, per-geom, per-joint field) are saved with the plant's
+state (`Plant.save_state`): the contact driver changes some at run time. Larger ones (meshes, BVH) never
+change."""
 _CONTACT_TYPES = (
     mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS,
     mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL,
@@ -88,6 +92,41 @@ class Plant:
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._bind_views()
+
+    def save_state(self) -> tuple:
+        """Everything that stepping or the contact driver changes: the whole ``MjData``, the model's
+        run-time fields (arrays up to `RUNTIME_FIELD_BYTES`, options, statistics) and the plant's own
+        attributes; `restore_state` puts it back in place (views stay bound). A fraction of a
+        millisecond, against tens of ms for a deep copy of a mesh model."""
+        model = self.model
+        if getattr(self, "_runtime_fields", None) is None:
+            self._runtime_fields = tuple(
+                name
+                for name in dir(model)
+                if not name.startswith("_")
+                and isinstance(value := getattr(model, name), np.ndarray)
+                and value.nbytes <= RUNTIME_FIELD_BYTES
+            )
+        fields = tuple(getattr(model, name).copy() for name in self._runtime_fields)
+        options = {name: np.copy(getattr(model.opt, name)) for name in _OPTION_FIELDS}
+        stat = {name: np.copy(getattr(model.stat, name)) for name in _STAT_FIELDS}
+        own = saved_attributes(self, skip=("model", "data"))
+        return copy.copy(self.data), fields, options, stat, own
+
+    def restore_state(self, saved: tuple) -> None:
+        """Put back a state from `save_state` (which stays reusable)."""
+        data, fields, options, stat, own = saved
+        model = self.model
+        mujoco.mj_copyData(self.data, model, data)
+        for name, value in zip(self._runtime_fields, fields, strict=True):
+            getattr(model, name)[...] = value
+        for target, values in ((model.opt, options), (model.stat, stat)):
+            for name, value in values.items():
+                if value.ndim:
+                    getattr(target, name)[...] = value
+                else:
+                    setattr(target, name, value.item())
+        restore_attributes(self, own)
 
     @property
     def timestep(self) -> float:
@@ -301,3 +340,33 @@ class Plant:
     def clear_forces(self) -> None:
         self.data.xfrc_applied[:] = 0.0
         self._xfrc_set = False
+
+
+_OPTION_FIELDS = tuple(n for n in dir(mujoco.MjOption) if not n.startswith("_"))
+_STAT_FIELDS = tuple(n for n in dir(mujoco.MjStatistic) if not n.startswith("_"))
+
+
+def _copied(value):
+    """A copy of a saved attribute's value deep enough that stepping cannot change it: arrays that own
+    their memory, dicts, lists, sets and generators are copied; everything else (views into an
+    ``MjData``, which is restored in place, frozen data, models) is shared."""
+    if isinstance(value, np.ndarray):
+        return value.copy() if value.base is None else value
+    if isinstance(value, dict):
+        return {k: _copied(v) for k, v in value.items()}
+    if isinstance(value, (list, set)):
+        return type(value)(value)
+    if isinstance(value, np.random.Generator):
+        return copy.deepcopy(value)
+    return value
+
+
+def saved_attributes(obj: object, skip: tuple[str, ...] = ()) -> dict:
+    """The attributes of ``obj`` (but ``skip``) as `restore_attributes` puts them back: a copy of what
+    stepping changes in place, the rest shared (see `_copied`)."""
+    return {k: _copied(v) for k, v in vars(obj).items() if k not in skip}
+
+
+def restore_attributes(obj: object, saved: dict) -> None:
+    """Put back attributes saved by `saved_attributes` (copied again: a state can be restored often)."""
+    vars(obj).update({k: _copied(v) for k, v in saved.items()})

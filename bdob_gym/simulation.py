@@ -29,7 +29,7 @@ from bdob_gym import sensors as sensors_mod
 from bdob_gym.control import Controller, ControllerGains, Hold, Trajectory
 from bdob_gym.model_error import ModelError, ModelErrorSpec
 from bdob_gym.nominal import NominalModel, NominalTerms
-from bdob_gym.plant import Plant
+from bdob_gym.plant import Plant, restore_attributes, saved_attributes
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
 from bdob_gym.robots.scene import build_scene
@@ -345,6 +345,24 @@ class ArmSimulation:
         )
         self._sample = Sample(signals=signals, truth=truth, terms=self.nominal.terms(q_meas, dq_meas))
         return self._sample
+
+    def save_state(self) -> tuple:
+        """The simulation's whole changing state (plant, controller, sensors and its own); `restore_state`
+        continues from it exactly, as often as wanted, on this same simulation."""
+        own = saved_attributes(self, skip=("plant", "controller", "sensors"))
+        return (
+            own,
+            self.plant.save_state(),
+            saved_attributes(self.controller),
+            saved_attributes(self.sensors),
+        )
+
+    def restore_state(self, saved: tuple) -> None:
+        own, plant, controller, sensors = saved
+        restore_attributes(self, own)
+        self.plant.restore_state(plant)
+        restore_attributes(self.controller, controller)
+        restore_attributes(self.sensors, sensors)
 
     def _read(self, tau_cmd: np.ndarray) -> Sample:
         t = self.time

@@ -126,21 +126,50 @@ def test_transient_peak_within_five_percent_of_reference(region):
     assert fast == pytest.approx(reference, rel=0.05)
 
 
-def test_closed_loops_equal_reruns_with_the_stop():
-    scenario = Scenario("keti7", "paper_cycle", "normal", "paper", "realistic", "transient", 2.0, 0, 0)
-    stops = {"early": 400, "late": 1200, "never": None}
+@pytest.mark.parametrize("name", ["keti7", "panda"])
+def test_closed_loops_equal_reruns_with_the_stop(name):
+    """Branches (one inside a contact, two from the same sample) record what reruns from t = 0 record."""
+    scenario = Scenario(name, _task(name), "normal", "paper", "realistic", "transient", 2.0, 0, 0)
+    touch = round(episodes.run(scenario).contacts[0].onset / 1e-3)
+    stops = {"early": 400, "touching": touch + 2, "late": 1200, "late_too": 1200, "never": None}
     branches = episodes.closed_loops(scenario, stops)
-    for name, k in stops.items():
+    for label, k in stops.items():
         if k is None:
             rerun = episodes.run(scenario)
         else:
             rerun = episodes.run_env(episodes.make_env(scenario), 0, 0, stop_index=k)
-        got = branches[name]
+        got = branches[label]
         assert got.stop_time == rerun.stop_time
         assert len(got.contacts) == len(rerun.contacts)
         for c, d in zip(got.contacts, rerun.contacts, strict=True):
+            assert (c.onset, c.end, c.link, c.bodies) == (d.onset, d.end, d.link, d.bodies)
             assert c.peak_force == pytest.approx(d.peak_force, abs=1e-9)
-        np.testing.assert_allclose(got.recording.tau, rerun.recording.tau, atol=1e-9)
+        for key in ("t", "q", "dq", "tau", "tau_cmd"):
+            np.testing.assert_array_equal(getattr(got.recording, key), getattr(rerun.recording, key))
+        np.testing.assert_array_equal(got.tau_ext, rerun.tau_ext)
+
+
+@pytest.mark.parametrize("name, seed", [("keti7", 1), ("panda", 2)])
+def test_closed_loops_equal_closed_loop_with_a_detector(name, seed):
+    """The branch at a calibrated ROB's first alarm in the open loop equals the detector stopping the arm
+    online (`closed_loop`): the same stop time, the same contact peak forces."""
+    error = DELAY_ERROR[name]
+    scenario = Scenario(name, _task(name), "normal", error, "realistic", "quasi_static", 2.0, seed, 0)
+    robot, nominal = episodes.robot_and_nominal(scenario)
+
+    def make():
+        return detectors.make(
+            "rob", robot, nominal=nominal, stop=StopRule(thresholds=_calibrated(name)["rob"])
+        )
+
+    first = make().evaluate(episodes.run(scenario).recording).first_alarm
+    assert first is not None
+    online = episodes.closed_loop(scenario, make())
+    branched = episodes.closed_loops(scenario, {"rob": first})["rob"]
+    assert branched.stop_time == online.stop_time == pytest.approx(first * 1e-3)
+    assert [c.onset for c in branched.contacts] == [c.onset for c in online.contacts]
+    for c, d in zip(branched.contacts, online.contacts, strict=True):
+        assert c.peak_force == pytest.approx(d.peak_force, abs=1e-9)
 
 
 def test_episode_tau_ext_is_zero_away_from_contacts_and_labels_by_impulse():

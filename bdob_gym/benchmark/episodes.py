@@ -18,6 +18,7 @@ from bdob_gym.detectors.base import Detector, Recording
 from bdob_gym.envs.policy import DetectorPolicy
 from bdob_gym.envs.stop_signal import StopSignalEnv
 from bdob_gym.nominal import NominalModel
+from bdob_gym.plant import restore_attributes, saved_attributes
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
 
@@ -221,6 +222,58 @@ class _Recorder:
         )
 
 
+def _entry_copy(entry: dict) -> dict:
+    """A recorder's labels of one contact, with its lists and its impulse dict copied."""
+    return {k: type(v)(v) if isinstance(v, (list, dict)) else v for k, v in entry.items()}
+
+
+@dataclass
+class _Snapshot:
+    """An episode's state right after one sample, to branch from (`_branch`): the environment's, the
+    contact driver's and the simulation's changing state (`ArmSimulation.save_state`), and the labels of
+    the contacts so far. ``recorder`` is the run that took it: its rows up to that sample are final."""
+
+    env: dict
+    driver: dict
+    active: object
+    active_key: int | None
+    sim: tuple
+    touching: dict
+    recorder: _Recorder
+
+
+def _snapshot(env: StopSignalEnv, rec: _Recorder) -> _Snapshot:
+    driver = env.driver
+    return _Snapshot(
+        env=saved_attributes(env, skip=("sim", "driver")),
+        driver=saved_attributes(driver, skip=("plant", "active")),
+        active=copy.copy(driver.active),
+        active_key=id(driver.active) if id(driver.active) in rec.touching else None,
+        sim=env.sim.save_state(),
+        touching={key: _entry_copy(e) for key, e in rec.touching.items()},
+        recorder=rec,
+    )
+
+
+def _branch(env: StopSignalEnv, snap: _Snapshot) -> _Recorder:
+    """Put ``env`` back in the state of ``snap`` (its own environment) and return a recorder holding the
+    samples up to it; the snapshot stays reusable."""
+    restore_attributes(env, snap.env)
+    restore_attributes(env.driver, snap.driver)
+    env.driver.active = active = copy.copy(snap.active)
+    env.sim.restore_state(snap.sim)
+    rec = copy.copy(snap.recorder)
+    rec.t, rec.tau_ext, rec.fault = rec.t.copy(), rec.tau_ext.copy(), rec.fault.copy()
+    rec.arrays = {k: v.copy() for k, v in rec.arrays.items()}
+    rec.touching = {}
+    for key, entry in snap.touching.items():
+        entry = _entry_copy(entry)
+        if key == snap.active_key:  # the contact in progress: its labels follow the driver's copy
+            key, entry["active"] = id(active), active
+        rec.touching[key] = entry
+    return rec
+
+
 def run_env(
     env: StopSignalEnv,
     seed: int,
@@ -235,7 +288,7 @@ def run_env(
     Open loop (no ``policy``), the free stretches between contacts run compiled (`StopSignalEnv.
     advance_free`). ``stop_index``: stop the arm from the step after that sample on (latched), as a
     detector whose first alarm is there would. ``snapshots``: keys are sample indices; each value is
-    replaced by a deep copy of (env, recorder) taken right after that sample (for `closed_loops`)."""
+    replaced by a snapshot of the episode's state right after that sample (for `closed_loops`)."""
     obs, info = env.reset(seed=seed, options={"plant_seed": plant_seed} if plant_seed is not None else None)
     steps = env.default_steps
     rec = _Recorder(env, steps)
@@ -248,7 +301,7 @@ def _continue(env, rec, k0, steps, obs, action, policy, stop_index, snapshots) -
     wanted = sorted(snapshots) if snapshots else []
     k = k0
     if snapshots is not None and k0 in snapshots and snapshots[k0] is None:
-        snapshots[k0] = copy.deepcopy((env, rec))
+        snapshots[k0] = _snapshot(env, rec)
     while k < steps:
         if policy is None and (stop_index is None or k < stop_index):
             limit = steps - k
@@ -265,7 +318,7 @@ def _continue(env, rec, k0, steps, obs, action, policy, stop_index, snapshots) -
                 rec.t[k - m + 1 : k + 1] = np.arange(k - m + 1, k + 1) * env.sim.control_dt
                 rec.tau_ext[k - m + 1 : k + 1] = 0.0
                 if snapshots is not None and k in snapshots and snapshots[k] is None:
-                    snapshots[k] = copy.deepcopy((env, rec))
+                    snapshots[k] = _snapshot(env, rec)
                 continue
         if stop_index is not None and k >= stop_index:
             action = 1
@@ -273,7 +326,7 @@ def _continue(env, rec, k0, steps, obs, action, policy, stop_index, snapshots) -
         k += 1
         rec.store(k, obs, info)
         if snapshots is not None and k in snapshots and snapshots[k] is None:
-            snapshots[k] = copy.deepcopy((env, rec))
+            snapshots[k] = _snapshot(env, rec)
         if policy is not None:
             action = policy(obs)
         if (policy is not None or (stop_index is not None and k > stop_index)) and (
@@ -293,8 +346,8 @@ def closed_loops(
 ) -> dict[str, Episode]:
     """For each name, the episode in which the arm is stopped from the step after sample ``stop_index[name]``
     on (latched): a detector's closed loop, since its first alarm is the same in open and closed loop.
-    The open loop runs once; each branch continues from a copy of its state at that sample. ``None``: never
-    alarmed, the open-loop episode."""
+    The open loop runs once; each branch puts the same environment back in its state at that sample
+    (`_branch`) and runs only its own tail. ``None``: never alarmed, the open-loop episode."""
     if scenario.task.startswith(ROBOSUITE_PREFIX):
         raise ValueError("closed_loops runs the bdob-gym environments only")
     env = make_env(scenario, physics)
@@ -306,7 +359,7 @@ def closed_loops(
         if k is None or k >= len(open_loop.recording.t) - 1:
             out[name] = open_loop
             continue
-        branch_env, branch_rec = copy.deepcopy(snapshots[k])
-        out[name] = _continue(branch_env, branch_rec, k, branch_env.default_steps, None, 1, None, k, None)
+        rec = _branch(env, snapshots[k])
+        out[name] = _continue(env, rec, k, env.default_steps, None, 1, None, k, None)
     env.close()
     return out
