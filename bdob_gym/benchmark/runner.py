@@ -41,6 +41,7 @@ import numpy as np
 from bdob_gym import detectors
 from bdob_gym.benchmark import episodes, matching
 from bdob_gym.benchmark.suites import Scenario, Suite
+from bdob_gym.benchmark.workers import exit_with_parent
 from bdob_gym.detectors.base import StopRule
 
 CALIBRATION_MARGIN = 0.25
@@ -417,7 +418,7 @@ class LocalExecutor:
             for job in jobs:
                 on_result(fn(*job))
             return
-        with ProcessPoolExecutor(self.workers) as pool:
+        with ProcessPoolExecutor(self.workers, initializer=exit_with_parent, initargs=(os.getpid(),)) as pool:
             futures = [pool.submit(fn, *job) for job in jobs]
             for future in as_completed(futures):
                 on_result(future.result())
@@ -496,7 +497,10 @@ def _run_locked(
         raise ValueError(f"{episodes_path} exists: pass --resume to continue it, or choose another --out")
     suite_path = out / "suite.json"
     if suite_path.exists() and episodes_path.exists():
-        previous = json.loads(suite_path.read_text())
+        try:
+            previous = json.loads(suite_path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{suite_path}: not a suite file ({exc})") from None
         if (previous.get("suite"), previous.get("version")) != (suite.name, suite.version):
             raise ValueError(
                 f"{out} holds suite {previous.get('suite')!r} version {previous.get('version')!r}, not "
