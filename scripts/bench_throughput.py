@@ -3,10 +3,10 @@
 For keti7 and panda, side by side in one run: the time of `bdob_gym.benchmark.episodes.run` of one 4 s
 quick-suite-like episode (fast and reference physics) against 4000 bare ``mj_step`` calls of the same
 arm's scene at 1 ms with Euler and no controller, and their ratio; fastest of ``--repeat`` interleaved
-repetitions. Also the cost of the closed loops of three stop indices by `episodes.closed_loops` against
-three `closed_loop`-like reruns from t = 0. ``--sensors``: instead, the CPU time per simulated second of
-a 20 s collision-free episode with ``realistic`` and with ``faulty`` sensors, for every catalogue arm
-but planar2.
+repetitions. Also the cost of the closed loops of three stop indices by `episodes.closed_loops` (the
+open loop plus one tail per branch) against three `closed_loop`-like reruns from t = 0. ``--sensors``:
+instead, the CPU time per simulated second of a 20 s collision-free episode with ``realistic`` and with
+``faulty`` sensors, for every catalogue arm but planar2.
 
     python scripts/bench_throughput.py [--repeat 3] [--sensors]
 """
@@ -49,15 +49,21 @@ def bench(robot: str, repeat: int) -> str:
         for physics in ("fast", "reference"):
             best[physics] = min(best[physics], timed(lambda p=physics: episodes.run(scenario, physics=p)))
     stops = {"a": 800, "b": 1800, "c": 3000}
-    branch = timed(lambda: episodes.closed_loops(scenario, stops))
-    rerun = timed(
-        lambda: [episodes.run_env(episodes.make_env(scenario), 0, 0, stop_index=k) for k in stops.values()]
+    branch = min(timed(lambda: episodes.closed_loops(scenario, stops)) for _ in range(repeat))
+    rerun = min(
+        timed(
+            lambda: [
+                episodes.run_env(episodes.make_env(scenario), 0, 0, stop_index=k) for k in stops.values()
+            ]
+        )
+        for _ in range(repeat)
     )
     return (
         f"{robot}: bare mj_step x4000 (Euler 1 ms) {best['bare'] * 1e3:.1f} ms | episodes.run fast "
         f"{best['fast'] * 1e3:.0f} ms = {best['fast'] / best['bare']:.1f}x | reference "
         f"{best['reference'] * 1e3:.0f} ms = {best['reference'] / best['bare']:.1f}x | 3 closed loops: "
-        f"closed_loops {branch * 1e3:.0f} ms, reruns from t=0 {rerun * 1e3:.0f} ms"
+        f"closed_loops {branch * 1e3:.0f} ms (open loop included; branches "
+        f"{(branch - best['fast']) * 1e3:.0f} ms), reruns from t=0 {rerun * 1e3:.0f} ms"
     )
 
 
