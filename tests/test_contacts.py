@@ -141,3 +141,94 @@ def test_quasi_static_contacts_reach_their_target_force(kind):
     assert peak == pytest.approx(event.target_force, rel=0.2)
     if kind == "guide":
         assert peak < 25.0
+
+
+# -- ground truth of the benchmark labels ------------------------------------------------------------------
+
+
+def _recorded(robot_name, spec, steps, aim_at_base=False):
+    """An open-loop episode of ``robot_name`` with the contacts of ``spec`` (ideal sensors, exact model, so
+    that the recorded q is the true q); ``aim_at_base``: the driver aims at the fixed base geom."""
+    from bdob_gym.benchmark import episodes
+    from bdob_gym.envs.stop_signal import StopSignalEnv
+
+    env = StopSignalEnv(
+        robot_name, model_error="exact", sensors="ideal", contacts=spec, default_steps=steps, physics="fast"
+    )
+    if aim_at_base:
+        model, scene = env.sim.plant.model, env.sim.scene
+        moving = set(int(b) for b in scene.link_body_ids)
+        base = [int(g) for g in scene.robot_geom_ids if int(model.geom_bodyid[g]) not in moving]
+        env.driver.link_geoms = {model.body(int(model.geom_bodyid[base[0]])).name: base}
+    episode = episodes.run_env(env, seed=3)
+    return env, episode
+
+
+def test_a_part_against_the_fixed_base_is_base_only_with_no_true_torque():
+    spec = ContactSpec(onsets=(0.2,), mix={"transient": 1.0}, run_into_share=0.0, human_speed_m_s=(0.3, 0.3))
+    env, episode = _recorded("panda", spec, 500, aim_at_base=True)
+    (contact,) = episode.contacts
+    assert contact.base_only and contact.link == "base" and contact.bodies == ("base",)
+    assert contact.peak_force > 10.0
+    assert np.abs(episode.tau_ext).max() == 0.0 and max(contact.tau_ext_peak) == 0.0
+    env.close()
+
+
+def _push_on(link):
+    return ContactSpec(
+        onsets=(0.1,),
+        mix={"push": 1.0},
+        links=(link,),
+        regions=("hand",),
+        push_speed_m_s=(0.1, 0.1),
+        hold_s=(0.2, 0.2),
+    )
+
+
+def test_a_part_touching_one_link_is_labelled_with_that_link_and_its_tau_ext_is_jt_f():
+    env, episode = _recorded("keti7", _push_on("link4"), 700)
+    (contact,) = episode.contacts
+    assert contact.intended_link == "link4" and contact.link == "link4" and contact.bodies == ("link4",)
+    assert not contact.base_only and contact.peak_force > 50.0
+    model = env.sim.plant.model
+    data = mujoco.MjData(model)
+    scene, jacp = env.sim.scene, np.zeros((3, model.nv))
+    rec, body = episode.recording, model.body("link4").id
+    # Contact.force is the force at a control step's peak physics step and tau_ext is sampled at its end:
+    # during the hold they differ by a scale of a few per cent (the direction, the contact normal, and the
+    # point stay), so tau_ext is J^T F up to that one scale, which is checked on its own.
+    index = np.searchsorted(rec.t, contact.force_t)
+    hold = np.flatnonzero(contact.force_n > 0.9 * contact.peak_force)
+    assert len(hold) > 20
+    worst = 0.0
+    for j in hold:
+        data.qpos[scene.qpos_adr] = rec.q[index[j]]
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_jac(model, data, jacp, None, contact.point[j], body)
+        expected = jacp[:, scene.dof_adr].T @ contact.force[j]
+        measured = episode.tau_ext[index[j]]
+        scale = float(measured @ expected / (expected @ expected))
+        assert scale == pytest.approx(1.0, abs=0.05)
+        worst = max(worst, np.abs(measured - scale * expected).max() / np.abs(expected).max())
+    assert worst < 5e-4, worst  # the arm moves between the peak physics step and the sample
+    env.close()
+
+
+def test_aimed_contacts_touch_the_intended_link_alone():
+    """A chest (a 15 cm sphere) against every link of the Panda: the part is placed clear of the other
+    geoms, so the physics labels the intended link."""
+    plant = Plant(build_scene(robots.make("panda")))
+    plant.reset(plant.robot.home)
+    driver = ContactDriver(plant)
+    spec = ContactSpec(onsets=(0.0,), mix={"transient": 1.0}, regions=("chest",), run_into_share=0.0)
+    for i, link in enumerate(driver.links):
+        event = spec.schedule(np.random.default_rng(i), 1.0, [link])[0]
+        driver.start([event])
+        driver.before_step(0.0)
+        contact = driver.active
+        assert contact.aim_clearance >= 0.02, link
+        again = ContactDriver(plant)
+        again.start([event])
+        again.before_step(0.0)  # the same event is placed at the same point: aiming is deterministic
+        np.testing.assert_array_equal(again.active.point, contact.point)

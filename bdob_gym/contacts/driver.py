@@ -39,6 +39,19 @@ WATCH_M = 0.02
 """On fast physics, a body part that bounced off the arm is simulated with coarse steps while it is at
 least this far (m) from every robot geom: at the speeds of human contacts (below 2 m/s) no part crosses it
 in one 1 ms step."""
+AIM_CLEARANCE_M = 0.02
+"""A placed part keeps at least this distance (m) from every robot geom but the aimed link's, so that it
+touches that link alone while it presses a few millimetres in and the arm moves on."""
+AIM_REDRAWS = 24
+"""Candidate points tried after the event's own when that one is not clear of the other geoms."""
+AIM_RADIUS_SCALES = (1.0, 0.6, 0.35)
+"""Radii tried, as fractions of the region's (see `ContactDriver._aim`)."""
+AIM_MIN_RADIUS_M = 0.03
+RUN_INTO_CLOSING_M_S = 0.03
+"""A link that runs into a still part must approach it at least this fast (m/s) to close the gap in time."""
+ALONG_SPAN = 0.6
+"""``along`` in 0..1 spans this fraction of the geom's half-extent on each side of its centre (its ends
+lie inside the neighbouring links' geoms)."""
 
 
 @dataclass
@@ -54,6 +67,31 @@ class ActiveContact:
     start: float
     touched_at: float | None = None
     peak_force: float = 0.0
+    aim_clearance: float = 1.0
+    """Distance (m) of the placed part from the nearest robot geom other than the aimed one."""
+    radius: float = 0.0
+    """Radius of the part's sphere, m (the region's, or smaller where that cannot reach the link alone)."""
+
+
+@dataclass(frozen=True)
+class Aim:
+    """One candidate contact point: ``outward`` is the link's surface normal there, ``radius`` (m) the
+    part's, ``clearance`` (m) the distance of the placed part from every other robot geom, ``approaching``
+    whether the gap closes."""
+
+    geom: int
+    point: np.ndarray
+    outward: np.ndarray
+    part_moves: bool
+    radius: float
+    clearance: float
+    approaching: bool
+
+
+def _event_words(event: ContactEvent) -> list[int]:
+    """Seed words from the event's own drawn values: a re-draw is as deterministic as the event."""
+    values = np.array([event.onset, event.along, *np.asarray(event.direction, dtype=float)], dtype=float)
+    return np.frombuffer(values.tobytes(), dtype=np.uint32).tolist()
 
 
 def series_stiffness(event: ContactEvent) -> float:
@@ -155,37 +193,20 @@ class ContactDriver:
         geoms = self.link_geoms.get(event.link)
         if not geoms:
             raise ValueError(f"link {event.link!r} has no collision geom; links: {', '.join(self.links)}")
-        geom = geoms[int(event.along * len(geoms)) % len(geoms)]
-        rot = data.geom_xmat[geom].reshape(3, 3)
-        aabb = model.geom_aabb[geom]
-        axis = int(np.argmax(aabb[3:]))
-        local = aabb[:3].copy()
-        local[axis] += (2 * event.along - 1) * 0.8 * aabb[3 + axis]
-        target = data.geom_xpos[geom] + rot @ local
-        approach_from, part_moves = self._approach(event, target, rot)
-        start = target + approach_from * (model.geom_rbound[geom] * 2 + 0.1)
-        hit = self._ray(geom, start, -approach_from)
-        model.geom_size[slot.geom_id, 0] = body.radius
-        model.geom_rbound[slot.geom_id] = body.radius
-        # The part moves along the surface normal at the contact point, so that the contact's normal is its
-        # slide axis: nearest points between the link geom and the sphere placed out along the ray.
         data.qpos[slot.qpos_adr] = 0.0
-        data.mocap_pos[slot.mocap_id] = hit + approach_from * (body.radius + 0.05)
-        mujoco.mj_kinematics(model, data)
-        fromto = np.zeros(6)
-        mujoco.mj_geomDistance(model, data, geom, slot.geom_id, 1.0, fromto)
-        point, outward = fromto[:3].copy(), fromto[3:] - fromto[:3]
-        length = np.linalg.norm(outward)
-        outward = outward / length if length > 1e-9 else approach_from
+        gap = GAP_M if event.kind == "transient" else 0.0  # a push starts touching, at rest
+        aim = self._aim(event, geoms, body.radius, gap)
+        geom, point, outward, radius = aim.geom, aim.point, aim.outward, aim.radius
+        part_moves = aim.part_moves
+        self._size_part(radius)
         normal = -outward  # the part's direction of motion, into the link
         robot_mass = self._reflected_mass(int(model.geom_bodyid[geom]), point, normal)
         mu = reduced_mass(body.mass, robot_mass)
-        gap = GAP_M if event.kind == "transient" else 0.0  # a push starts touching, at rest
-        center = point + outward * (body.radius + gap)
+        center = point + outward * (radius + gap)
         data.mocap_pos[slot.mocap_id] = center
         data.mocap_quat[slot.mocap_id] = _quat_x_to(normal)
-        # Keep clear of the arm's other geoms (neighbouring links overlap near the joints): back out along
-        # the normal until every pair starts with at least the gap.
+        # Where no candidate is clear of the arm's other geoms: back out along the normal until every pair
+        # starts with at least the gap.
         for _ in range(20):
             mujoco.mj_kinematics(model, data)
             clearance = min(
@@ -197,7 +218,7 @@ class ContactDriver:
             data.mocap_pos[slot.mocap_id] = center
         data.qvel[slot.dof_adr] = event.speed if event.kind == "transient" and part_moves else 0.0
         model.body_mass[slot.body_id] = body.mass
-        model.body_inertia[slot.body_id] = 0.4 * body.mass * body.radius**2
+        model.body_inertia[slot.body_id] = 0.4 * body.mass * radius**2
         model.pair_solref[list(slot.pair_ids)] = [-body.stiffness / (mu * _D_IMPEDANCE), 0.0]
         plant.watch = True
         plant.reset_contact_log()
@@ -210,17 +231,110 @@ class ContactDriver:
         model.qpos_spring[slot.qpos_adr] = 0.0
         plant.refresh_constants()
         mujoco.mj_forward(model, data)
-        return ActiveContact(event, geom, point, normal, mu, robot_mass, start=t)
+        return ActiveContact(
+            event, geom, point, normal, mu, robot_mass, start=t, aim_clearance=aim.clearance, radius=radius
+        )
 
-    def _approach(self, event: ContactEvent, target: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, bool]:
+    def _size_part(self, radius: float) -> None:
+        model, slot = self.plant.model, self.slot
+        model.geom_size[slot.geom_id, 0] = radius
+        model.geom_rbound[slot.geom_id] = radius
+
+    def _aim(self, event: ContactEvent, geoms: list[int], radius: float, gap: float) -> Aim:
+        """Where the part touches the link: the event's own point and direction if the part placed there is
+        at least `AIM_CLEARANCE_M` from every other robot geom (neighbouring links overlap near the joints,
+        the fixed base lies below the first links) and the gap closes, else the first of `AIM_REDRAWS`
+        re-draws (seeded by the event's own values) that is; where none is at the region's radius, the
+        same at the smaller radii of `AIM_RADIUS_SCALES` (a large part, a chest against an elbow, cannot
+        reach one link alone: what touches is a patch of it, e.g. a shoulder); else the candidate with the
+        largest clearance."""
+        best: Aim | None = None
+        for scale in AIM_RADIUS_SCALES:
+            size = max(radius * scale, min(radius, AIM_MIN_RADIUS_M))
+            self._size_part(size)
+            rng = np.random.default_rng(_event_words(event))
+            for i in range(1 + AIM_REDRAWS):
+                if i == 0:
+                    along, direction = event.along, np.asarray(event.direction, dtype=float)
+                else:
+                    along = float(rng.uniform(0.1, 0.9))
+                    direction = rng.normal(size=3)
+                geom = geoms[int(along * len(geoms)) % len(geoms)]
+                aim = self._candidate(event, geom, along, direction, size, gap, redraw=i > 0)
+                if aim.approaching and aim.clearance >= AIM_CLEARANCE_M:
+                    return aim
+                if best is None or (aim.approaching, aim.clearance) > (best.approaching, best.clearance):
+                    best = aim
+        return best
+
+    def _candidate(
+        self,
+        event: ContactEvent,
+        geom: int,
+        along: float,
+        direction: np.ndarray,
+        radius: float,
+        gap: float,
+        redraw: bool,
+    ) -> Aim:
+        """The part placed at one candidate point: the nearest points between the link geom and the sphere
+        out along the approach ray give the contact point and the surface normal, the part's slide axis."""
+        model, data, slot = self.plant.model, self.plant.data, self.slot
+        rot = data.geom_xmat[geom].reshape(3, 3)
+        aabb = model.geom_aabb[geom]
+        axis = int(np.argmax(aabb[3:]))
+        local = aabb[:3].copy()
+        local[axis] += (2 * along - 1) * ALONG_SPAN * aabb[3 + axis]
+        if redraw:  # across the link rather than from its ends, where the neighbours are
+            direction = direction.copy()
+            direction[axis] *= 0.3
+        direction = direction / max(np.linalg.norm(direction), 1e-12)
+        target = data.geom_xpos[geom] + rot @ local
+        approach_from, part_moves = self._approach(event, target, rot @ direction, redraw)
+        start = target + approach_from * (model.geom_rbound[geom] * 2 + 0.1)
+        hit = self._ray(geom, start, -approach_from)
+        data.mocap_pos[slot.mocap_id] = hit + approach_from * (radius + 0.05)
+        mujoco.mj_kinematics(model, data)
+        fromto = np.zeros(6)
+        mujoco.mj_geomDistance(model, data, geom, slot.geom_id, 1.0, fromto)
+        point, outward = fromto[:3].copy(), fromto[3:] - fromto[:3]
+        length = np.linalg.norm(outward)
+        outward = outward / length if length > 1e-9 else approach_from
+        data.mocap_pos[slot.mocap_id] = point + outward * (radius + gap)
+        mujoco.mj_kinematics(model, data)
+        clearance = min(
+            (
+                mujoco.mj_geomDistance(model, data, g, slot.geom_id, 1.0, None)
+                for g in slot.pair_geoms
+                if g != geom
+            ),
+            default=1.0,
+        )
+        # The gap must close: the link's surface speed toward the part, plus the part's own speed.
+        closing = float(self._point_velocity(event.link, point) @ outward)
+        if event.kind == "transient":
+            closing += event.speed if part_moves else 0.0
+            approaching = closing >= (0.5 * event.speed if part_moves else RUN_INTO_CLOSING_M_S)
+        else:
+            approaching = True
+        return Aim(geom, point, outward, part_moves, radius, float(clearance), approaching)
+
+    def _approach(
+        self, event: ContactEvent, target: np.ndarray, direction: np.ndarray, redraw: bool = False
+    ) -> tuple[np.ndarray, bool]:
         """Unit vector from the contact point toward where the part comes from, and whether the part moves
-        (it stands still in the path of a moving link when the arm runs into it)."""
+        (it stands still in the path of a moving link when the arm runs into it; a re-draw tilts the path
+        toward ``direction``, the part still ahead of the link)."""
         if event.kind == "transient" and event.run_into:
             velocity = self._point_velocity(event.link, target)
             speed = np.linalg.norm(velocity)
             if speed > 0.02:  # m/s: the part stands in the path of the link's motion
-                return velocity / speed, False
-        return rot @ event.direction, True
+                ahead = velocity / speed
+                if redraw:
+                    ahead = ahead + 0.8 * direction
+                    ahead /= max(np.linalg.norm(ahead), 1e-12)
+                return ahead, False
+        return direction, True
 
     def _point_velocity(self, link: str, point: np.ndarray) -> np.ndarray:
         model, data = self.plant.model, self.plant.data
