@@ -1,6 +1,6 @@
 """bdob-gym: a testbed for proprioceptive human-robot collision detection under model error.
 
-Flow of one control step (see STYLE.md): plant (MuJoCo, true parameters) -> sensors -> signals
+Flow of one control step (see docs/design.md): plant (MuJoCo, true parameters) -> sensors -> signals
 -> detector (nominal Pinocchio model) -> stop signal -> reaction (controller).
 
 Importing the package writes nothing outside the caller's ``--out`` folders:

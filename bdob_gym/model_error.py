@@ -1,4 +1,4 @@
-"""Model error: how the true plant differs from the nominal model (SPEC section 1, eq. 8).
+"""Model error: how the true plant differs from the nominal model (docs/design.md; Jung et al. 2014, eq. 8).
 
 ``tau_err = dM q'' + dC q' + dG + tau_f,true - tau_f,nominal`` with ``dX = X_true - X_nominal``. The error is
 applied to the plant only (MuJoCo arrays, no recompiling); the nominal model keeps the catalogue values.

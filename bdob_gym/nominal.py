@@ -1,7 +1,7 @@
 """The nominal dynamic model: what the controller and the detectors believe about the arm (Pinocchio).
 
 Built from the robot's catalogue MJCF, so it holds the catalogue values and none of the model error that
-`bdob_gym.model_error` applies to the plant. Equation (SPEC section 1):
+`bdob_gym.model_error` applies to the plant. Equation (docs/design.md):
 
     M(q) q'' + C(q, q') q' + G(q) + tau_f(q') = tau_J + tau_ext
 

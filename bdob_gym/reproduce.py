@@ -1,4 +1,4 @@
-"""Reproduce Jung et al. 2014 (SPEC sections 3 and 4): the simulation case, the experiment case and Table 1,
+"""Reproduce Jung et al. 2014 (docs/paper.md): the simulation case, the experiment case and Table 1,
 each number beside the paper's, with the targets checked and said plainly when missed.
 
     bdob-gym reproduce --out docs/reproduction        (full)
@@ -512,7 +512,7 @@ def reproduce(out: Path | str, quick: bool = False, ablate: bool = True) -> dict
     lines = [
         "# Reproduction of Jung et al. 2014",
         "",
-        f"`{command}` (cases and numbers: SPEC sections 3 and 4; every number below is measured by this "
+        f"`{command}` (cases and numbers: docs/paper.md; every number below is measured by this "
         "command).",
         "",
         "| quantity | paper | ours | target | met |",

@@ -14,7 +14,7 @@ from bdob_gym.robots.robot import Robot
 
 SPEEDS = {"slow": 0.2, "normal": 0.4, "fast": 0.7}
 PAPER_MOVE_DEG = np.array([0.0, -30.0, -30.0, 30.0, -30.0, -30.0, 30.0])
-"""The paper's move (SPEC section 4 table), end minus start, deg per joint."""
+"""The paper's move (docs/paper.md, experiment case), end minus start, deg per joint."""
 PAPER_MOVE_S = 2.0
 
 

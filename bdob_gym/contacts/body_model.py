@@ -1,5 +1,5 @@
-"""The human body model of ISO/TS 15066:2016, Annex A (values as published in public sources; SPEC
-section 5): per body region the effective spring constant k, the effective mass m_H, the quasi-static
+"""The human body model of ISO/TS 15066:2016, Annex A (values as published in public sources;
+docs/body_model.md): per body region the effective spring constant k, the effective mass m_H, the quasi-static
 force limit and the factor of the transient limit.
 
 Two-body impact model (ISO/TS 15066 A.3): for a free impact of the robot's effective mass m_R on the body

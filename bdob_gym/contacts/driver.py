@@ -8,7 +8,7 @@ force stiffness is mu d K_s with mu the contact's effective mass, so
     K_s = k / (mu d),   mu = (1/m_H + 1/m_R)^-1,   m_R = 1 / (n^T J M^-1 J^T n)
 
 (m_R: the true arm's reflected mass at the contact point along the approach direction n, evaluated when
-the part is placed) gives the region's stiffness k (SPEC section 7, measured there within 0.5 % of the
+the part is placed) gives the region's stiffness k (docs/dependencies.md: measured within 0.5 % of the
 two-body model). The force then arises in the physics: the arm's motion and its stop reaction shape it.
 
 - transient: the part moves freely (no spring), at the drawn speed toward the link, or stands still in

@@ -5,7 +5,7 @@ objects). `insert_placeholders` adds, once, what `bdob_gym.robots.scene.build_sc
 arm: a massless **payload** body welded to the flange (``robot0_right_hand``) and **body slots** (a mocap
 body carrying a sphere on a slide joint, parked far below the floor, touching nothing but the robot, through
 explicit ``<pair>`` elements with ``condim`` 1, ``solimp = 0.999 0.999 0.001`` and a negative ``solref`` set
-per contact, SPEC section 7). The slot geoms have ``contype = conaffinity = 0``, so robosuite's own
+per contact, docs/dependencies.md). The slot geoms have ``contype = conaffinity = 0``, so robosuite's own
 contacts (gripper and objects, objects and table) are untouched. Everything the contact driver and the
 model error change afterwards is a runtime field: with ``hard_reset=False`` the model is compiled once.
 
