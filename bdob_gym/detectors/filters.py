@@ -11,7 +11,8 @@ detector owns). All filters act per joint on vectors; offline forms take arrays 
 - `Butterworth2`: second-order Butterworth low-pass K^2 / (s^2 + sqrt(2) K s + K^2), bilinear transform
   with the corner pre-warped, direct form II transposed.
 - `HighPass1`: s / (s + w_c) with a corner that may change every sample, Tustin:
-  ``a = w_c,k dt / 2;  y_k = ((x_k - x_{k-1}) + (1 - a) y_{k-1}) / (1 + a)`` (Jung et al. 2014, eq. 20, discretised).
+  ``a = w_c,k dt / 2;  y_k = ((x_k - x_{k-1}) + (1 - a) y_{k-1}) / (1 + a)`` (Jung et al. 2014,
+  eq. 20, discretised).
 """
 
 from __future__ import annotations
