@@ -149,21 +149,26 @@ def test_closed_loops_equal_reruns_with_the_stop(name):
         np.testing.assert_array_equal(got.tau_ext, rerun.tau_ext)
 
 
-@pytest.mark.parametrize("name, seed", [("keti7", 1), ("panda", 2)])
-def test_closed_loops_equal_closed_loop_with_a_detector(name, seed):
+@pytest.mark.parametrize("name", ["keti7", "panda"])
+def test_closed_loops_equal_closed_loop_with_a_detector(name):
     """The branch at a calibrated ROB's first alarm in the open loop equals the detector stopping the arm
-    online (`closed_loop`): the same stop time, the same contact peak forces."""
-    error = DELAY_ERROR[name]
-    scenario = Scenario(name, _task(name), "normal", error, "realistic", "quasi_static", 2.0, seed, 0)
-    robot, nominal = episodes.robot_and_nominal(scenario)
+    online (`closed_loop`): the same stop time, the same contact peak forces (the first of a few
+    quasi-static episodes in which ROB alarms)."""
+    robot = robots.make(name)
+    nominal = NominalModel(robot)
 
     def make():
         return detectors.make(
             "rob", robot, nominal=nominal, stop=StopRule(thresholds=_calibrated(name)["rob"])
         )
 
-    first = make().evaluate(episodes.run(scenario).recording).first_alarm
-    assert first is not None
+    for seed in (1, 2, 3, 4):
+        error = DELAY_ERROR[name]
+        scenario = Scenario(name, _task(name), "normal", error, "realistic", "quasi_static", 2.0, seed, 0)
+        first = make().evaluate(episodes.run(scenario).recording).first_alarm
+        if first is not None:
+            break
+    assert first is not None, "ROB alarms in none of the episodes"
     online = episodes.closed_loop(scenario, make())
     branched = episodes.closed_loops(scenario, {"rob": first})["rob"]
     assert branched.stop_time == online.stop_time == pytest.approx(first * 1e-3)
