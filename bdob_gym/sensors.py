@@ -1,6 +1,6 @@
 """Sensor model: joint torque sensors and encoders as a real arm has them, with seeded faults.
 
-Per joint i and sample k (SPEC section 1):
+Per joint i and sample k (docs/design.md):
 
     tau_meas = Q_tau((1 + g_i) tau_J + o_i + n_k)      g_i ~ U(-g, g), o_i ~ U(-o, o), n_k ~ N(0, s^2)
     q_meas   = Q_q(q)                                 Q_x(v) = delta round(v / delta), delta = resolution

@@ -1,6 +1,6 @@
 """One simulated arm in closed loop: plant -> sensors -> nominal terms -> controller (+ stop) -> plant.
 
-Timing (zero-order hold, SPEC section 1): the controller runs every ``control_dt`` (default 1 ms), the
+Timing (zero-order hold, docs/design.md): the controller runs every ``control_dt`` (default 1 ms), the
 physics every ``physics_dt`` (default 0.1 ms). Sample k holds what a real controller has at t_k = k dt:
 ``q``, ``dq`` and ``tau`` measured at t_k, where ``tau`` is the joint torque that acted over (t_{k-1}, t_k],
 and ``tau_cmd``, the torque the controller commanded for that same interval (zero at t_0). The stop

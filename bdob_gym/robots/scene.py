@@ -11,7 +11,7 @@ The scene is the robot's own MJCF plus two kinds of placeholders whose parameter
 Collisions: every contact is an explicit ``<pair>`` between a robot collision geom and a slot geom
 (``condim`` 1, ``solimp = 0.999 0.999 0.001``, a negative ``solref`` set per contact), and all geoms
 have ``contype = conaffinity = 0``: the arm touches body parts but never itself, and each pair keeps its
-own parameters out of MuJoCo's solmix averaging (SPEC section 7).
+own parameters out of MuJoCo's solmix averaging (docs/dependencies.md).
 """
 
 from __future__ import annotations
