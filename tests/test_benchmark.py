@@ -271,3 +271,25 @@ def test_thresholds_converge_with_60_s_of_calibration():
         th120, _ = runner.calibrated_thresholds(det, [(rec, terms)], [np.ones(len(rec), bool)])
         assert np.all(th60 <= th120 + 1e-12)
         assert np.all(th60 >= 0.8 * th120), (name, th60 / th120)
+
+
+def test_a_second_run_into_a_busy_folder_is_refused(tmp_path):
+    with runner._locked(tmp_path):  # another run holds the folder
+        with pytest.raises(ValueError, match="in use by another bdob-gym bench run"):
+            benchmark.run(benchmark.make("smoke"), ["rob"], tmp_path, progress=False)
+    assert not (tmp_path / runner.EPISODES_FILE).exists()
+
+
+def test_resume_into_another_suites_folder_is_refused(smoke_run, tmp_path):
+    import shutil
+
+    copy = tmp_path / "q2"
+    shutil.copytree(smoke_run[0], copy)
+    other = benchmark.Suite("other", "1", "a different suite", benchmark.make("smoke").tests)
+    with pytest.raises(ValueError, match="holds suite 'smoke' version '2'"):
+        benchmark.run(other, DETECTORS, copy, resume=True, progress=False)
+    # duplicated lines (two runs that both wrote) are refused on read, naming the line
+    lines = (copy / runner.EPISODES_FILE).read_text().splitlines(keepends=True)
+    (copy / runner.EPISODES_FILE).write_text("".join(lines + lines[:1]))
+    with pytest.raises(ValueError, match=rf"episodes.jsonl:{len(lines) + 1}: duplicate of line 1"):
+        runner.read_lines(copy / runner.EPISODES_FILE)
