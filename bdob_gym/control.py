@@ -1,5 +1,5 @@
-"""Joint-space reference trajectories, a tracking controller that knows only the nominal model, and the
-stop reaction.
+"""Joint-space reference trajectories and a tracking controller that knows only the nominal model, which
+hands over to a stop reaction (`bdob_gym.reactions`) when stopped.
 
 Controller (computed torque on the nominal model with integral action, Siciliano et al., Robotics,
 sections 8.5.2 and 8.6):
@@ -11,24 +11,25 @@ with e = q_ref - q and the gains placing the three poles of the nominal error dy
 steady error. ``mode="pd_gravity"`` is the simplest industrial law instead, PD plus nominal gravity,
 ``tau = diag(M_nom(q_home)) (w_n^2 e + 2 zeta w_n e') + G_nom(q)``.
 
-Stop reaction (a category-1-like stop: brake under control, then hold): on alarm at t_0 with speed v_0 the
-controller tracks the velocity profile ``q'_ref(t) = v_0 (1 - 3 s^2 + 2 s^3)``, ``s = (t - t_0) / T_stop``,
-with ``q._ref`` as feedforward and a velocity loop ``K_v = 10 w_n`` (the integral is frozen), so that the arm
-reaches standstill with zero acceleration at ``t_0 + T_stop``; then it holds the position it stopped at
-(no creeping back to a planned end point). T_stop is lengthened when the nominal torque for the peak
-deceleration 1.5 |v_0| / T_stop would exceed the torque limits.
+Stop: `Controller.stop` starts the reaction (default ``brake_hold``: brake to standstill within
+``stop_time_s`` under the torque limits, then hold at the stiff bandwidth ``stop_omega_n``); while stopped,
+`Controller.torque` is the reaction's torque. Reactions that keep an integral take the task controller's
+over at the stop (`bdob_gym.reactions.TaskHandover`) and give it back on `Controller.resume`.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
 import numpy as np
 
+from bdob_gym import reactions
 from bdob_gym.nominal import NominalTerms
 from bdob_gym.plant_kernels import computed_torque, quintic_sample
+from bdob_gym.reactions import Brake, Reaction, TaskHandover  # noqa: F401  (Brake: re-exported)
 from bdob_gym.robots.robot import Robot
 
 
@@ -112,24 +113,6 @@ class PointToPoint:
 
 
 @dataclass(frozen=True)
-class Brake:
-    """Braking reference from (q_0, v_0) at t_0 to standstill at t_0 + T (see the module docstring)."""
-
-    q0: np.ndarray
-    v0: np.ndarray
-    t0: float
-    duration: float
-
-    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        T = self.duration
-        s = min(max((t - self.t0) / T, 0.0), 1.0)
-        q = self.q0 + self.v0 * T * (s - s**3 + 0.5 * s**4)
-        dq = self.v0 * (1 - 3 * s * s + 2 * s**3)
-        ddq = self.v0 / T * (-6 * s + 6 * s * s)
-        return q, dq, ddq
-
-
-@dataclass(frozen=True)
 class ControllerGains:
     """Tracking gains: closed-loop bandwidth ``omega_n`` (rad/s) while following the task, ``stop_omega_n``
     while stopping and holding (rad/s); ``zeta`` is used by ``pd_gravity``.
@@ -155,8 +138,14 @@ class Controller:
         trajectory: the task reference.
         gains: tracking gains.
         mode: ``"computed_torque"`` (default) or ``"pd_gravity"``.
-        stop_time_s: time to brake to standstill after a stop, s.
+        stop_time_s: time to brake to standstill after a stop, s (given to a reaction named by string
+            whose parameters have ``stop_time_s``).
         M_home: nominal M(q_home), used by ``pd_gravity`` to scale its gains per joint.
+        reaction: the stop reaction, a name of `bdob_gym.reactions` (built with its defaults, but
+            ``stop_time_s`` and, for ``brake_hold``, ``omega_n = gains.stop_omega_n``) or a `Reaction`.
+
+    Every stop runs on a fresh copy of the reaction (``active``), so that a state saved before a stop
+    (`bdob_gym.simulation.ArmSimulation.save_state`) can be branched into several stops.
     """
 
     def __init__(
@@ -168,6 +157,7 @@ class Controller:
         mode: Literal["computed_torque", "pd_gravity"] = "computed_torque",
         stop_time_s: float = 0.2,
         M_home: np.ndarray | None = None,
+        reaction: str | Reaction = reactions.DEFAULT,
     ) -> None:
         if mode not in ("computed_torque", "pd_gravity"):
             raise ValueError(f"mode must be 'computed_torque' or 'pd_gravity', got {mode!r}")
@@ -178,6 +168,8 @@ class Controller:
         self.robot, self.task, self.mode = robot, trajectory, mode
         self.gains = gains or ControllerGains()
         self.stop_time_s = float(stop_time_s)
+        self.reaction = self._reaction(reaction)
+        self.active: Reaction | None = None
         self._diag = None if M_home is None else np.diag(M_home).copy()
         self.reference: Trajectory = trajectory
         self.stopped_at: float | None = None
@@ -185,9 +177,27 @@ class Controller:
         self._tau_max = np.ascontiguousarray(robot.tau_max, dtype=float)
         self._t_last: float | None = None
 
+    def _reaction(self, reaction: str | Reaction) -> Reaction:
+        if isinstance(reaction, Reaction):
+            if reaction.robot.dof != self.robot.dof:
+                raise ValueError(
+                    f"reaction is built for {reaction.robot.dof} joints, the robot has {self.robot.dof}"
+                )
+            return reaction
+        if not isinstance(reaction, str):
+            raise ValueError(f"reaction must be a reaction name or a Reaction, got {reaction!r}")
+        fields = getattr(reactions.reaction_class(reaction).Params, "__dataclass_fields__", {})
+        params: dict[str, float] = {}
+        if "stop_time_s" in fields:
+            params["stop_time_s"] = self.stop_time_s
+        if reaction == "brake_hold":
+            params["omega_n"] = self.gains.stop_omega_n
+        return reactions.make(reaction, self.robot, **params)
+
     def reset(self) -> None:
         self.reference = self.task
         self.stopped_at = None
+        self.active = None
         self._integral[:] = 0.0
         self._t_last = None
 
@@ -203,33 +213,43 @@ class Controller:
     def stopped(self) -> bool:
         return self.stopped_at is not None
 
-    def stop(self, t: float, terms: NominalTerms) -> Trajectory:
-        """Start the stop reaction at time ``t`` from the measured state in ``terms`` (idempotent)."""
-        if self.stopped_at is not None:
-            return self.reference
-        v0 = terms.dq.copy()
-        T = self.stop_time_s
-        # Peak deceleration of the profile is 1.5 |v0| / T; lengthen T until its nominal torque fits.
-        tau_brake = np.abs(terms.M @ (1.5 * v0 / T))
-        headroom = np.maximum(self.robot.tau_max - np.abs(terms.G + terms.Cdq + terms.friction), 1e-6)
-        T *= max(1.0, float(np.max(tau_brake / headroom)))
-        self.reference = Brake(q0=terms.q.copy(), v0=v0, t0=t, duration=T)
-        self.stopped_at = t
-        self._integral *= (self.gains.omega_n / self.gains.stop_omega_n) ** 3
-        return self.reference
+    def _handover(self) -> TaskHandover:
+        return TaskHandover(
+            integral=self._integral,
+            t_last=self._t_last,
+            omega_n=self.gains.omega_n,
+            zeta=self.gains.zeta,
+            pd_diag=self._diag if self.mode == "pd_gravity" else None,
+        )
+
+    def stop(self, t: float, terms: NominalTerms, estimate: np.ndarray | None = None) -> Reaction:
+        """Start the stop reaction at time ``t`` from the measured state in ``terms`` and the detector's
+        ``estimate`` of the external joint torque (N m, or None); idempotent."""
+        if self.active is not None:
+            return self.active
+        active = copy.copy(self.reaction)
+        active.take_over(self._handover())
+        active.start(t, terms, estimate)
+        self.active, self.stopped_at = active, t
+        return active
 
     def resume(self, trajectory: Trajectory) -> None:
         """End a stop: follow ``trajectory`` (which should start where the arm holds) with the task gains;
-        the integral is rescaled back so that its torque stays continuous."""
-        if self.stopped_at is not None:
-            self._integral *= (self.gains.stop_omega_n / self.gains.omega_n) ** 3
+        a reaction that took the integral over gives it back so that its torque stays continuous."""
+        if self.active is not None:
+            self.active.hand_back(self._handover())
         self.task = self.reference = trajectory
         self.stopped_at = None
+        self.active = None
 
-    def torque(self, t: float, terms: NominalTerms) -> np.ndarray:
-        """Commanded joint torque (N m, clipped to the torque limits) at time ``t``."""
+    def torque(self, t: float, terms: NominalTerms, estimate: np.ndarray | None = None) -> np.ndarray:
+        """Commanded joint torque (N m, clipped to the torque limits) at time ``t``; while stopped, the
+        reaction's, given the detector's latest ``estimate`` (N m per joint, or None)."""
+        if self.active is not None:
+            self._t_last = t
+            return self.active.torque(t, terms, estimate)
         q_ref, dq_ref, ddq_ref = self.reference.sample(t)
-        wn = self.gains.stop_omega_n if self.stopped else self.gains.omega_n
+        wn = self.gains.omega_n
         zeta = self.gains.zeta
         if self.mode == "computed_torque":
             dt_int = 0.0 if self._t_last is None else t - self._t_last
@@ -252,7 +272,6 @@ class Controller:
                 tau,
             )
             return tau
-        else:
-            e, de = q_ref - terms.q, dq_ref - terms.dq
-            tau = self._diag * (wn * wn * e + 2 * zeta * wn * de) + terms.G
+        e, de = q_ref - terms.q, dq_ref - terms.dq
+        tau = self._diag * (wn * wn * e + 2 * zeta * wn * de) + terms.G
         return np.clip(tau, -self.robot.tau_max, self.robot.tau_max)
