@@ -50,6 +50,12 @@ def check_positive(owner: str, name: str, value: object, *, allow_zero: bool = F
         raise ValueError(f"{owner}: {name} must be a {bound} finite number, got {value!r}")
 
 
+def deadband(estimate: np.ndarray, width: float) -> np.ndarray:
+    """The part of ``estimate`` beyond +-``width`` (N m) per joint: an estimate's standing offsets (sensor
+    offsets of a few N m, model error) must not drive a light joint to its limit."""
+    return np.sign(estimate) * np.maximum(np.abs(estimate) - width, 0.0)
+
+
 def gravity(terms: NominalTerms) -> np.ndarray:
     """Nominal G(q) from ``terms``.
 
@@ -64,7 +70,10 @@ class Reaction:
     Subclasses set ``name``, nest a frozen ``Params`` dataclass that validates itself in ``__post_init__``
     (its errors name the parameter), extend `start` (call ``super().start``) and implement `_torque`.
 
-    Attributes set by `start`: ``t0`` (s), ``q0``, ``dq0`` (the measured state the stop began from).
+    Attributes set by `start`: ``t0`` (s), ``q0``, ``dq0`` (the measured state the stop began from) and
+    ``tau_learned`` (N m): the integral torque of the task controller at the stop, ``M(q_0) w^3 int e``, what
+    it had learned of the model's error (mostly gravity and friction); zero without a task controller or
+    under ``pd_gravity``. Reactions that compensate gravity without an integral of their own add it.
     """
 
     name: ClassVar[str] = "reaction"
@@ -86,7 +95,10 @@ class Reaction:
         self.dq0 = np.zeros(robot.dof)
 
     def take_over(self, task: TaskHandover) -> None:
-        """Receive the tracking controller's state at the stop (before `start`); the default ignores it."""
+        """Receive the tracking controller's state at the stop (before `start`); the base class keeps the
+        integral's acceleration ``w^3 int e`` for ``tau_learned``. Overrides call ``super().take_over``."""
+        if task.pd_diag is None:
+            self._learned_accel = task.omega_n**3 * np.array(task.integral, dtype=float)
 
     def hand_back(self, task: TaskHandover) -> None:
         """Give the tracking controller its state back when the task resumes; the default does nothing."""
@@ -95,6 +107,8 @@ class Reaction:
         """Begin the reaction at time ``t`` (s) from the sample the stop was decided on."""
         self.t0 = float(t)
         self.q0, self.dq0 = np.array(terms.q, dtype=float), np.array(terms.dq, dtype=float)
+        accel = getattr(self, "_learned_accel", None)
+        self.tau_learned = np.zeros(self.robot.dof) if accel is None else terms.M @ accel
 
     def torque(self, t: float, terms: NominalTerms, estimate: np.ndarray | None = None) -> np.ndarray:
         """Commanded joint torque (N m) at time ``t`` (s), clipped to ``robot.tau_max``."""

@@ -41,6 +41,7 @@ class BrakeHold(Reaction):
             check_positive("brake_hold", "omega_n", self.omega_n)
 
     def take_over(self, task: TaskHandover) -> None:
+        super().take_over(task)
         self._tracker = Tracker(
             self.params.omega_n, task.integral, task.t_last, task.omega_n, task.zeta, task.pd_diag
         )

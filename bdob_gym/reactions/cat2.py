@@ -42,6 +42,7 @@ class Cat2Stop(Reaction):
                 check_positive("cat2", "omega_n", self.omega_n)
 
     def take_over(self, task: TaskHandover) -> None:
+        super().take_over(task)
         wn = task.omega_n if self.params.omega_n is None else self.params.omega_n
         self._tracker = Tracker(wn, task.integral, task.t_last, task.omega_n, task.zeta, task.pd_diag)
 

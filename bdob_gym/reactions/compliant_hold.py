@@ -19,13 +19,18 @@ class CompliantHold(Reaction):
     Law, with q_ref the braking reference (`bdob_gym.reactions.tracking`, standstill within
     ``stop_time_s``) and e = q_ref - q:
 
-        tau = M q''_ref + C q' + G + tau_f + K e + D e',   K = w^2 diag(M(q_0)), D = 2 zeta w diag(M(q_0))
+        tau = M q''_ref + C q' + G + tau_f + tau_i + K e + D e',
+        K = k diag(tau_max) / (1 rad),  D = 2 zeta sqrt(K diag(M(q_0)))
 
-    No integral: a model's gravity error leaves a static offset of dG / K. At the default 6 rad/s, K is
-    (100/6)^2 = 280 times below `brake_hold`'s position gain.
+    ``tau_i`` is the task controller's integral torque at the stop (its learned model error, `Reaction`),
+    held constant; no integral of its own, which would wind up against a push, so what the model's gravity
+    error changes away from the stop pose leaves a static offset of about dG / K. The stiffness is scaled to
+    each joint's torque limit (``k`` = ``stiffness_per_rad``, default 2: twice the limit per radian, so a
+    push of 15 N m moves a joint of 80 N m by 0.09 rad), not to its inertia, which would make light
+    wrist joints limp; brake_hold's position gain 3 w^2 M_ii is 100 to 1000 times stiffer.
 
     Params:
-        omega_n: impedance bandwidth w, rad/s.
+        stiffness_per_rad: k, joint stiffness as a share of tau_max per radian, 1/rad.
         zeta: damping ratio.
         stop_time_s: braking time, s.
     """
@@ -34,21 +39,21 @@ class CompliantHold(Reaction):
 
     @dataclass(frozen=True)
     class Params:
-        omega_n: float = 6.0
+        stiffness_per_rad: float = 2.0
         zeta: float = 1.0
         stop_time_s: float = 0.3
 
         def __post_init__(self) -> None:
-            for name in ("omega_n", "zeta", "stop_time_s"):
+            for name in ("stiffness_per_rad", "zeta", "stop_time_s"):
                 check_positive("compliant_hold", name, getattr(self, name))
 
     def start(self, t: float, terms: NominalTerms, estimate: np.ndarray | None = None) -> None:
         super().start(t, terms, estimate)
-        w, m = self.params.omega_n, np.diag(terms.M)
-        self.K, self.D = w * w * m, 2 * self.params.zeta * w * m
+        self.K = self.params.stiffness_per_rad * self.tau_max
+        self.D = 2 * self.params.zeta * np.sqrt(self.K * np.diag(terms.M))
         self.reference: Brake = braking(t, terms, self.tau_max, self.params.stop_time_s)
 
     def _torque(self, t: float, terms: NominalTerms, estimate: np.ndarray | None) -> np.ndarray:
         q_ref, dq_ref, ddq_ref = self.reference.sample(t)
-        bias = terms.Cdq + terms.G + terms.friction
+        bias = terms.Cdq + terms.G + terms.friction + self.tau_learned
         return terms.M @ ddq_ref + bias + self.K * (q_ref - terms.q) + self.D * (dq_ref - terms.dq)
