@@ -30,6 +30,7 @@ from bdob_gym.control import Controller, ControllerGains, Hold, Trajectory
 from bdob_gym.model_error import ModelError, ModelErrorSpec
 from bdob_gym.nominal import NominalModel, NominalTerms
 from bdob_gym.plant import Plant, restore_attributes, saved_attributes
+from bdob_gym.reactions import Reaction
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
 from bdob_gym.robots.scene import build_scene
@@ -76,7 +77,8 @@ class ArmSimulation:
         trajectory: the task reference; default: hold the home pose.
         control_dt: control period, s (default 1 ms).
         physics_dt: physics step, s (default 0.1 ms); ``control_dt`` must be a whole multiple of it.
-        gains, controller_mode, stop_time_s: see `bdob_gym.control.Controller`.
+        gains, controller_mode, stop_time_s, reaction: see `bdob_gym.control.Controller` (``reaction``:
+            the stop reaction, a `bdob_gym.reactions` name or a `Reaction`; default ``brake_hold``).
         horizon_s: episode length over which the fault schedule is drawn, s.
         n_body_slots: body-part placeholders in the scene (`bdob_gym.robots.scene`).
         integrator: MuJoCo integrator, ``RK4`` (default; see `bdob_gym.robots.scene.build_scene`),
@@ -101,6 +103,7 @@ class ArmSimulation:
         n_body_slots: int = 1,
         integrator: str = "RK4",
         physics: str = "reference",
+        reaction: str | Reaction = "brake_hold",
     ) -> None:
         if physics not in PHYSICS:
             raise ValueError(f"physics must be one of {', '.join(PHYSICS)}, got {physics!r}")
@@ -136,6 +139,7 @@ class ArmSimulation:
             mode=controller_mode,  # type: ignore[arg-type]
             stop_time_s=stop_time_s,
             M_home=self.nominal.mass_matrix(self.robot.home),
+            reaction=reaction,
         )
         self.physics = physics
         self.fine = False  # fast physics: take the reference substeps in this control step
@@ -196,17 +200,18 @@ class ArmSimulation:
         self._sample = self._read(tau_cmd=tau0.copy())
         return self._sample
 
-    def step(self, stop: bool = False) -> Sample:
-        """Advance one control step; ``stop=True`` starts (or keeps) the stop reaction."""
+    def step(self, stop: bool = False, estimate: np.ndarray | None = None) -> Sample:
+        """Advance one control step; ``stop=True`` starts (or keeps) the stop reaction; ``estimate`` is the
+        detector's latest external-torque estimate (N m per joint) for reactions that follow it, or None."""
         if self._sample is None:
             raise RuntimeError("call reset() before step()")
         t, terms = self._sample.signals.t, self._sample.terms
         if stop:
-            self.controller.stop(t, terms)
+            self.controller.stop(t, terms, estimate)
         if self.physics == "fast" and self.controller.mode == "computed_torque":
             # the same terms as the compiled free steps use, so both give the same trajectory
             terms = terms._replace(M=self._cM, Cdq=self._ch, G=self._czero, friction=self._cfr)
-        tau_cmd = self.controller.torque(t, terms)
+        tau_cmd = self.controller.torque(t, terms, estimate)
         if self.physics == "fast" and not self.fine:
             self.plant.step_coarse(tau_cmd, self.control_dt)
         else:

@@ -12,7 +12,8 @@ class DetectorPolicy:
     """Turn a `Detector` into a stop-signal policy: ``action = policy(obs)`` (1 on alarm, latched).
 
     The time stamp is rebuilt from the observation's ``dt``; call `reset` with the first observation of
-    every episode.
+    every episode. `estimate` is the detector's latest per-joint external-torque estimate, for a stop
+    reaction that follows it (``env.unwrapped.reaction_estimate = policy.estimate``).
     """
 
     def __init__(self, detector: Detector) -> None:
@@ -32,6 +33,15 @@ class DetectorPolicy:
         self.t += parts["dt"]
         self.last = self.detector.update(self.t, parts["q"], parts["dq"], parts["tau"], parts["tau_cmd"])
         return self._act()
+
+    @property
+    def estimate(self) -> np.ndarray | None:
+        """The detector's last signal when it is one estimate per joint (N m), else None (a scalar
+        detector, or before `reset`)."""
+        if self.last is None:
+            return None
+        signal = np.asarray(self.last.signal, dtype=float)
+        return signal if signal.shape == (self.detector.robot.dof,) else None
 
     def _act(self) -> int:
         self.stopped = self.stopped or bool(self.last.alarm)

@@ -19,6 +19,7 @@ from bdob_gym import tasks
 from bdob_gym.contacts import REGIONS, ContactDriver, ContactSpec
 from bdob_gym.envs.rendering import ArmRenderer, check_render_mode
 from bdob_gym.model_error import ModelErrorSpec
+from bdob_gym.reactions import Reaction
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
 from bdob_gym.sensors import SensorSpec
@@ -54,8 +55,11 @@ class StopSignalEnv(gym.Env):
     (`split_observation` names them). Sensor faults may put NaN in it (sensors preset ``faulty``).
 
     ## Action
-    ``Discrete(2)``: 0 continue, 1 stop. A stop latches: the arm brakes to standstill within ``stop_time_s``
-    under its torque limits and holds.
+    ``Discrete(2)``: 0 continue, 1 stop. A stop latches and starts the stop ``reaction`` (default
+    ``brake_hold``: the arm brakes to standstill within ``stop_time_s`` under its torque limits and holds;
+    `bdob_gym.reactions`). Reactions that follow the detector's external-torque estimate read
+    ``reaction_estimate`` (N m per joint, None by default), which an agent with a detector may set before
+    each step (`bdob_gym.envs.policy.DetectorPolicy.estimate`).
 
     ## Reward
     ``r = progress - w_force * force_excess - w_false_stop * false_stop``: ``progress`` is the task time
@@ -87,8 +91,9 @@ class StopSignalEnv(gym.Env):
     ``robot`` (catalogue name or `Robot`), ``task`` (``hold``, ``paper_cycle``, ``pick_place``), ``speed``
     (``slow``, ``normal``, ``fast``), ``model_error`` (preset or `ModelErrorSpec`), ``sensors`` (preset or
     `SensorSpec`), ``contacts`` (preset, `ContactSpec`, a rate in contacts per second, or ``"off"``),
-    ``control_dt``, ``physics_dt``, ``stop_time_s``, ``hold_after_stop_s``, ``w_force``, ``w_false_stop``,
-    ``false_stop_window_s``, ``render_mode`` (``"rgb_array"``), ``render_size``, ``physics`` (``"fast"``,
+    ``control_dt``, ``physics_dt``, ``stop_time_s``, ``reaction`` (a `bdob_gym.reactions` name or a
+    `Reaction`), ``hold_after_stop_s``, ``w_force``, ``w_false_stop``, ``false_stop_window_s``,
+    ``render_mode`` (``"rgb_array"``), ``render_size``, ``physics`` (``"fast"``,
     the default: one RK4 step per control step while no body part is near the arm, the fine steps from a
     contact's placement until the part is clear; ``"reference"``: ``physics_dt`` steps throughout).
 
@@ -118,6 +123,7 @@ class StopSignalEnv(gym.Env):
         render_mode: str | None = None,
         render_size: tuple[int, int] = (320, 240),
         physics: str = "fast",
+        reaction: str | Reaction = "brake_hold",
     ) -> None:
         self.robot = catalogue.make(robot) if isinstance(robot, str) else robot
         if task not in tasks.TASKS:
@@ -151,7 +157,9 @@ class StopSignalEnv(gym.Env):
             physics_dt=physics_dt,
             stop_time_s=stop_time_s,
             physics=physics,
+            reaction=reaction,
         )
+        self.reaction_estimate: np.ndarray | None = None
         self.driver = ContactDriver(self.sim.plant, fast=physics == "fast")
         n = self.robot.dof
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(4 * n + 1,), dtype=np.float64)
@@ -197,7 +205,7 @@ class StopSignalEnv(gym.Env):
         t = self._sample.signals.t
         self.driver.before_step(t)
         self.sim.fine = self.driver.needs_fine()
-        sample = self.sim.step(stop=stop)
+        sample = self.sim.step(stop=stop, estimate=self.reaction_estimate)
         self.driver.after_step(sample.signals.t)
         self._sample = sample
         contact = self.driver.active
