@@ -219,14 +219,13 @@ def standard_v1() -> Suite:
 
     Per catalogue robot and per model error x sensor preset (9 combinations): 3 test physical robots and
     1 validation physical robot, each calibrated on ``V1_CALIBRATION_S`` of its own collision-free motion
-    on the same task, each with a ``V1_FREE_S`` collision-free episode (test: about an hour per robot with
-    the contact episodes' free time); test robots 1 and 2 and the validation robot with one 6 s episode
-    per contact preset (transient, quasi-static, mixed). Closed loop on the test episodes with a push or a
-    clamp."""
+    on the same task, each with a ``V1_FREE_S`` collision-free episode (test: about an hour per robot) and
+    one 6 s episode per contact preset (transient, quasi-static, mixed). Closed loop on the test episodes
+    with a push or a clamp."""
     tests = []
     for robot in CATALOGUE:
         common = ([robot], [_task(robot)], ["normal"], V1_ERRORS, V1_SENSORS)
-        tests += _grid(*common, V1_CONTACTS, 6.0, [1, 2])
+        tests += _grid(*common, V1_CONTACTS, 6.0, [1, 2, 3])
         tests += _grid(*common, ["off"], V1_FREE_S, [1, 2, 3])
         tests += _grid(*common, V1_CONTACTS, 6.0, [101], split="val")
         tests += _grid(*common, ["off"], V1_FREE_S, [101], split="val")
@@ -235,8 +234,8 @@ def standard_v1() -> Suite:
         "1",
         "Every catalogue robot x model error (exact, moderate, paper) x sensors (ideal, realistic, "
         "faulty): 3 test and 1 validation physical robots each, calibrated on 60 s of their own "
-        "collision-free motion, each with 135 s of collision-free motion; 6 s episodes with transient, "
-        "quasi-static and mixed contacts on 2 of the test robots and on the validation robot",
+        "collision-free motion, each with 135 s of collision-free motion and 6 s episodes with transient, "
+        "quasi-static and mixed contacts",
         tuple(tests),
         calibration_episodes=1,
         calibration_s=V1_CALIBRATION_S,
