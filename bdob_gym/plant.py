@@ -249,6 +249,28 @@ class Plant:
             mujoco.mj_jac(model, data, self._jacp, None, pos, body)
             self.approach_speed = float((v_part - self._jacp @ data.qvel) @ push)
 
+    def contact_kernel_arrays(self) -> dict[str, np.ndarray]:
+        """What `bdob_gym.fastcontact.contact_block` needs of this plant: per geom its slot index (-1 for
+        robot geoms), per slot its dof and joint, the geoms' bodies, scratch arrays, and a view of
+        ``model.opt.timestep`` (made anew each time: it holds the model's address)."""
+        from bdob_gym.fastcontact import timestep_view
+
+        model, slots = self.model, self.scene.slots
+        slot_geom_of = np.full(model.ngeom, -1, dtype=np.int64)
+        for i, slot in enumerate(slots):
+            slot_geom_of[slot.geom_id] = i
+        return {
+            "slot_geom_of": slot_geom_of,
+            "slot_dof": np.array([s.dof_adr for s in slots], dtype=np.int64),
+            "slot_joint": np.array([s.joint_id for s in slots], dtype=np.int64),
+            "geom_bodyid": model.geom_bodyid.astype(np.int64),
+            "wrench": self._wrench,
+            "jacp": np.zeros((3, model.nv)),
+            "qfrc": np.zeros(model.nv),
+            "impulse": np.zeros(model.nbody),
+            "timestep": timestep_view(model),
+        }
+
     def step_coarse(self, tau_cmd: np.ndarray, dt: float) -> np.ndarray:
         """One physics step of ``dt`` (the whole control step) with ``tau_cmd`` held, compiled
         (`bdob_gym.fastpath.coarse_physics`); collision detection is off unless a body part is placed

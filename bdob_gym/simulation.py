@@ -230,11 +230,23 @@ class ArmSimulation:
         """How many of the next ``limit`` control steps `advance_free` may take: 0 unless it applies now,
         else up to the next sample that a sensor fault changes other than by a settled drift's constant
         (`bdob_gym.sensors.Sensors.clean_samples`)."""
+        if self.fine or self.plant.watch:
+            return 0
+        return self._compiled_steps(limit)
+
+    def contact_steps(self, limit: int) -> int:
+        """How many of the next ``limit`` control steps `advance_contact` may take: as `free_steps`, but
+        with a body part placed (``plant.watch``) and no applied wrench."""
+        from bdob_gym import fastcontact
+
+        if not (fastcontact.AVAILABLE and self.plant.watch and not self.plant._xfrc_set):
+            return 0
+        return self._compiled_steps(limit)
+
+    def _compiled_steps(self, limit: int) -> int:
         if not (
             self.physics == "fast"
             and self._sample is not None
-            and not self.fine
-            and not self.plant.watch
             and not self.plant._fresh
             and self.controller.mode == "computed_torque"
             and not self.controller.stopped
@@ -345,6 +357,158 @@ class ArmSimulation:
             dq=plant.dq,
             tau_J=tau_cmd.copy(),
             tau_ext=np.zeros(self.robot.dof),
+            faults=(),
+            stopped=False,
+        )
+        self._sample = Sample(signals=signals, truth=truth, terms=self.nominal.terms(q_meas, dq_meas))
+        return self._sample
+
+    def advance_contact(self, steps: int, out: dict[str, np.ndarray], row: int, contact: dict) -> Sample:
+        """Take ``steps`` control steps of an active contact event in compiled code
+        (`bdob_gym.fastcontact.contact_block`), the same arithmetic as ``steps`` calls of `step` with the
+        contact driver's ``before_step``/``needs_fine`` between them; ``contact`` holds the driver's
+        `block_arrays`. Sample ``k`` of the run goes to row ``row + k - 1`` of ``out``'s arrays as in
+        `advance_free`; ``out`` also takes ``tau_ext`` there and, from row 0, the per-step labels that
+        `bdob_gym.plant.Plant._log_contacts` keeps: ``peak``, ``point``, ``force``, ``impulse`` (per body),
+        ``order`` (the bodies in first-touch order, -1 after), ``fine``. Requires
+        ``contact_steps(steps) == steps``."""
+        from bdob_gym import fastcontact
+        from bdob_gym.nominal import COULOMB_VELOCITY
+        from bdob_gym.sensors import NOISE_BLOCK
+
+        if self.contact_steps(steps) < steps:
+            raise ValueError(f"advance_contact({steps}): only {self.contact_steps(steps)} steps from here")
+        plant, sensors, controller, nominal = self.plant, self.sensors, self.controller, self.mj_nominal
+        model, data = plant.model, plant.data
+        model.opt.disableflags &= ~fastcontact.DISABLE_CONTACT
+        waypoints, starts, durations, cycle = controller.reference.kernel_arrays()
+        neg_coulomb = -plant.coulomb
+        frictionless = not np.any(neg_coulomb)
+        q_m = np.array(self._sample.signals.q, dtype=float)
+        dq_m = np.array(self._sample.signals.dq, dtype=float)
+        mode = 0 if sensors._drive else 1
+        drift_where, drift_value = sensors.settled_drift(self.step_index + 1)
+        kernel = plant.contact_kernel_arrays()
+        state = np.array([float(contact["touched"]), plant.peak_contact_force, 0.0, 0.0, -1.0])
+        state[2] = 1.0 if plant.approach_speed is None else 0.0
+        nv = model.nv
+        appr, appr_jacp, appr_qvel = np.zeros(6), np.zeros((3, nv)), np.zeros(nv)
+        t_last = controller._t_last
+        done = 0
+        while done < steps:
+            if sensors._row == NOISE_BLOCK:
+                if sensors._draws:
+                    sensors._rng.standard_normal(out=sensors._noise)
+                sensors._row = 0
+            m = min(steps - done, NOISE_BLOCK - sensors._row)
+            r, refs = row + done, contact["spring_ref"]
+            state[4] = -1.0
+            t_last = fastcontact.contact_block(
+                m,
+                self.step_index + done,
+                self.control_dt,
+                0.0 if t_last is None else t_last,
+                t_last is not None,
+                model._address,
+                data._address,
+                plant._ctrl,
+                data.qpos,
+                data.qvel,
+                plant._qvel,
+                plant._qacc,
+                plant._applied,
+                neg_coulomb,
+                0.5 * plant.fine_dt / COULOMB_VELOCITY,
+                0.5 * self.control_dt / COULOMB_VELOCITY,
+                COULOMB_VELOCITY,
+                frictionless,
+                kernel["timestep"],
+                self.n_substeps,
+                plant.fine_dt,
+                waypoints,
+                starts,
+                durations,
+                cycle,
+                controller.gains.omega_n,
+                controller._tau_max,
+                controller._integral,
+                *nominal.args,
+                nominal.damping,
+                nominal.coulomb,
+                sensors._noise,
+                sensors._row,
+                sensors._scales,
+                mode,
+                drift_where,
+                drift_value,
+                q_m,
+                dq_m,
+                self._cM,
+                self._ch,
+                self._cfr,
+                fastcontact.LAYOUT,
+                fastcontact.CONTACT_TYPES,
+                kernel["slot_geom_of"],
+                kernel["slot_dof"],
+                kernel["slot_joint"],
+                kernel["geom_bodyid"],
+                data.xaxis,
+                int(plant._dofs[0]),
+                contact["transient"],
+                contact["pair_geoms"],
+                contact["slot_geom"],
+                contact["watch_m"],
+                model.qpos_spring,
+                contact["spring_adr"],
+                refs[done : done + m],
+                state,
+                plant.step_force,
+                plant.step_point,
+                kernel["wrench"],
+                kernel["jacp"],
+                kernel["qfrc"],
+                kernel["impulse"],
+                out["q"][r : r + m],
+                out["dq"][r : r + m],
+                out["tau"][r : r + m],
+                out["tau_cmd"][r : r + m],
+                out["true_q"][r : r + m],
+                out["true_dq"][r : r + m],
+                out["tau_ext"][r : r + m],
+                out["peak"][done : done + m],
+                out["point"][done : done + m],
+                out["force"][done : done + m],
+                out["impulse"][done : done + m],
+                out["order"][done : done + m],
+                out["fine"][done : done + m],
+                appr,
+                appr_jacp,
+                appr_qvel,
+            )
+            if state[4] >= 0:  # the first touch's approach speed, as `Plant._log_contacts` computes it
+                plant.approach_speed = float((appr[:3] - appr_jacp @ appr_qvel) @ appr[3:])
+            sensors._row += m
+            done += m
+        controller._t_last = t_last
+        last = row + steps - 1
+        tau_cmd = out["tau_cmd"][last].copy()
+        plant.tau_J[:] = tau_cmd
+        plant.peak_contact_force = float(state[1])
+        order = out["order"][steps - 1]
+        plant.step_impulse = {int(b): float(out["impulse"][steps - 1, b]) for b in order[order >= 0]}
+        self.fine = bool(out["fine"][steps - 1])
+        self.step_index += steps
+        q_meas, dq_meas, tau_meas = out["q"][last].copy(), out["dq"][last].copy(), out["tau"][last].copy()
+        sensors.skipped_to(self.time, q_meas, dq_meas, tau_meas)
+        self._finite = {"q": q_meas, "dq": dq_meas}
+        signals = Signals(
+            t=self.time, dt=self.control_dt, q=q_meas, dq=dq_meas, tau=tau_meas, tau_cmd=tau_cmd
+        )
+        truth = Truth(
+            q=plant.q,
+            dq=plant.dq,
+            tau_J=tau_cmd.copy(),
+            tau_ext=out["tau_ext"][last].copy(),
             faults=(),
             stopped=False,
         )

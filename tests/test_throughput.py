@@ -2,7 +2,8 @@
 compiled and stepped form, an exact-model phantom torque below 1 % of the smallest calibrated threshold
 (0.3 N m), transient impact peaks within 5 % of the reference for every body region, ROB's and BdDOB's
 detection delays within 1 ms of the reference, faulty-sensor episodes with compiled blocks between faults
-equal to stepping, and closed loops branched from the open loop equal to reruns."""
+equal to stepping, compiled contact phases equal to stepping, and closed loops branched from the open
+loop equal to reruns."""
 
 from __future__ import annotations
 
@@ -102,6 +103,55 @@ def test_faulty_episode_compiled_between_faults_equals_stepping(name, velocity):
         np.testing.assert_array_equal(getattr(compiled.recording, key), getattr(stepped.recording, key))
     np.testing.assert_array_equal(compiled.sensor_fault, stepped.sensor_fault)
     assert compiled.sensor_fault.any()
+
+
+def _contact_episode(name: str, kind: str, compiled: bool) -> tuple[episodes.Episode, list]:
+    """Two contact events of ``kind`` (transient: one part moving into the arm, one that the arm runs
+    into) in a 3 s episode; ``compiled``: the contact phases run as compiled blocks (their per-step labels
+    returned), else step by step."""
+    spec = ContactSpec(onsets=(0.5, 1.6), mix={kind: 1.0}, run_into_share=0.5, hold_s=(0.2, 0.4))
+    env = StopSignalEnv(
+        name,
+        task=_task(name),
+        model_error="paper",
+        sensors="realistic",
+        contacts=spec,
+        default_steps=3000,
+        hold_after_stop_s=np.inf,
+    )
+    blocks = []
+    if compiled:
+        advance = env.advance_contact
+        env.advance_contact = lambda m, out, row: blocks.append(advance(m, out, row)) or blocks[-1]  # type: ignore
+    else:
+        env.contact_steps = lambda limit: 0  # type: ignore[method-assign]
+    return episodes.run_env(env, seed=4, plant_seed=2), blocks
+
+
+@pytest.mark.parametrize("kind", ["transient", "push", "clamp"])
+@pytest.mark.parametrize("name", ["keti7", "panda"])
+def test_compiled_contact_phase_equals_stepping(name, kind):
+    """The contact phase in compiled blocks (`StopSignalEnv.advance_contact`) records what stepping
+    records, bit for bit: signals, tau_ext, and every label of every contact (per-step peak forces, force
+    points and vectors, impulses, bodies, approach speed)."""
+    compiled, blocks = _contact_episode(name, kind, compiled=True)
+    stepped = _contact_episode(name, kind, compiled=False)[0]
+    touching = sum(int(np.sum(b["peak"] > 0)) for b in blocks)
+    assert compiled.contacts and 0 < touching <= sum(len(c.force_n) for c in compiled.contacts)
+    if kind == "transient":  # the coarse steps of a part that bounced off are in the blocks too
+        assert any(not b["fine"].all() for b in blocks)
+    for key in ("t", "q", "dq", "tau", "tau_cmd"):
+        np.testing.assert_array_equal(getattr(compiled.recording, key), getattr(stepped.recording, key))
+    np.testing.assert_array_equal(compiled.tau_ext, stepped.tau_ext)
+    assert len(compiled.contacts) == len(stepped.contacts)
+    for c, d in zip(compiled.contacts, stepped.contacts, strict=True):
+        assert c.kind == kind
+        for field in dataclasses.fields(c):
+            a, b = getattr(c, field.name), getattr(d, field.name)
+            if isinstance(a, np.ndarray):
+                np.testing.assert_array_equal(a, b, err_msg=field.name)
+            else:
+                assert a == b or (a != a and b != b), field.name  # nan: no approach speed
 
 
 @pytest.mark.parametrize("name", ["keti7", "panda"])

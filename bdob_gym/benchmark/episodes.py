@@ -168,6 +168,42 @@ class _Recorder:
         if entry["speed"] is None:
             entry["speed"] = plant.approach_speed
 
+    def store_block(self, labels: dict[str, np.ndarray]) -> None:
+        """The contact labels of a compiled block of steps (`StopSignalEnv.advance_contact`), as `store`
+        keeps them step by step; the samples and ``tau_ext`` are already in place."""
+        touching = np.flatnonzero(labels["peak"] > 0)
+        if not len(touching):
+            return
+        active, plant = self.env.driver.active, self.env.sim.plant
+        entry = self.touching.setdefault(
+            id(active),
+            {
+                "active": active,
+                "t": [],
+                "f": [],
+                "point": [],
+                "force": [],
+                "impulse": {},
+                "tau_ext": [],
+                "speed": plant.approach_speed,
+            },
+        )
+        rows = touching + round(labels["t"][0] / self.env.sim.control_dt)
+        entry["t"].extend(float(t) for t in labels["t"][touching])
+        entry["f"].extend(float(f) for f in labels["peak"][touching])
+        entry["point"].extend(labels["point"][touching])
+        entry["force"].extend(labels["force"][touching])
+        entry["tau_ext"].extend(np.abs(self.tau_ext[rows]))
+        impulse = entry["impulse"]
+        for j in touching:
+            for body in labels["order"][j]:
+                if body < 0:
+                    break
+                body = int(body)
+                impulse[body] = impulse.get(body, 0.0) + float(labels["impulse"][j, body])
+        if entry["speed"] is None:
+            entry["speed"] = plant.approach_speed
+
     def contacts(self) -> tuple[Contact, ...]:
         model = self.env.sim.plant.model
         moving = set(int(b) for b in self.env.sim.scene.link_body_ids)
@@ -317,6 +353,15 @@ def _continue(env, rec, k0, steps, obs, action, policy, stop_index, snapshots) -
                 k += m
                 rec.t[k - m + 1 : k + 1] = np.arange(k - m + 1, k + 1) * env.sim.control_dt
                 rec.tau_ext[k - m + 1 : k + 1] = 0.0
+                if snapshots is not None and k in snapshots and snapshots[k] is None:
+                    snapshots[k] = _snapshot(env, rec)
+                continue
+            m = env.contact_steps(limit)
+            if m > 0:
+                rec.t[k + 1 : k + m + 1] = np.arange(k + 1, k + m + 1) * env.sim.control_dt
+                labels = env.advance_contact(m, {**rec.arrays, "tau_ext": rec.tau_ext}, k + 1)
+                rec.store_block(labels)
+                k += m
                 if snapshots is not None and k in snapshots and snapshots[k] is None:
                     snapshots[k] = _snapshot(env, rec)
                 continue

@@ -369,8 +369,11 @@ class ContactDriver:
 
     # -- quasi-static drive -----------------------------------------------------------------------------
     def _drive(self, contact: ActiveContact, t: float) -> None:
-        """Move the spring reference: a raised-cosine advance (mean speed ``speed``) to the depth that gives
-        the target force against a still arm, hold, and the same back to a retreat of one gap."""
+        self.plant.model.qpos_spring[self.slot.qpos_adr] = self.spring_reference(contact, t)
+
+    def spring_reference(self, contact: ActiveContact, t: float) -> float:
+        """The spring reference at ``t``, m: a raised-cosine advance (mean speed ``speed``) to the depth that
+        gives the target force against a still arm, hold, and the same back to a retreat of one gap."""
         event = contact.event
         advance = quasi_static_advance(event)
         ramp = advance / event.speed
@@ -382,7 +385,47 @@ class ContactDriver:
         else:
             s = min((tau - ramp - event.hold) / ramp, 1.0)
             reference = (advance + GAP_M) * 0.5 * (1.0 + np.cos(np.pi * s)) - GAP_M
-        self.plant.model.qpos_spring[self.slot.qpos_adr] = reference
+        return reference
+
+    def active_steps(self, k0: int, dt: float, limit: int) -> int:
+        """How many of the next ``limit`` control steps from sample ``k0`` (``dt`` s apart) the active event
+        lasts (`before_step` ends it at the first step at or after its end); 0 with no active event."""
+        contact = self.active
+        if contact is None:
+            return 0
+        end = contact.start + contact.event.duration
+        m = 0
+        while m < limit and (k0 + m) * dt < end:
+            m += 1
+        return m
+
+    def block_arrays(self, k0: int, dt: float, steps: int) -> dict:
+        """What the compiled contact steps (`bdob_gym.fastcontact.contact_block`) need of the active event
+        for ``steps`` control steps from sample ``k0``: the spring reference per step (empty without a drive
+        spring), the slot, the pair geoms, whether it is a transient impact."""
+        contact = self.active
+        refs = np.zeros(0)
+        if contact.event.stiffness:
+            refs = np.array([self.spring_reference(contact, (k0 + j) * dt) for j in range(steps)])
+        return {
+            "spring_ref": refs,
+            "spring_adr": int(self.slot.qpos_adr),
+            "pair_geoms": np.asarray(self.slot.pair_geoms, dtype=np.int64),
+            "slot_geom": int(self.slot.geom_id),
+            "transient": contact.event.kind == "transient",
+            "touched": contact.touched_at is not None,
+        }
+
+    def after_block(self, t: np.ndarray, peak: np.ndarray) -> None:
+        """`after_step` of each step of a compiled block: ``t`` the samples' times (s), ``peak`` their peak
+        forces (N)."""
+        contact = self.active
+        touching = np.flatnonzero(peak > 0)
+        if contact is None or not len(touching):
+            return
+        if contact.touched_at is None:
+            contact.touched_at = float(t[touching[0]])
+        contact.peak_force = max(contact.peak_force, float(np.max(peak[touching])))
 
     def _park(self) -> None:
         model, data, slot = self.plant.model, self.plant.data, self.slot

@@ -243,6 +243,44 @@ class StopSignalEnv(gym.Env):
             m += 1
         return m
 
+    def contact_steps(self, limit: int) -> int:
+        """How many of the next ``limit`` control steps of the active contact event can run compiled
+        (`advance_contact`): 0 with no active event or where the simulation does not allow it, else no
+        further than the event's end (or the next sensor fault)."""
+        if self.driver.active is None or not self.driver.fast:
+            return 0
+        limit = self.driver.active_steps(self.sim.step_index, self.sim.control_dt, limit)
+        return self.sim.contact_steps(limit) if limit else 0
+
+    def advance_contact(self, steps: int, out: dict[str, np.ndarray], row: int) -> dict[str, np.ndarray]:
+        """``steps`` control steps with action 0 inside the active contact event, compiled
+        (`ArmSimulation.advance_contact`): the same as ``steps`` calls of `step(0)` (``contact_steps`` tells
+        how many are allowed). The samples go to ``out``'s arrays (those of `advance_free` and ``tau_ext``)
+        from ``row`` on; returns the
+        per-step labels (``t``, ``peak``, ``point``, ``force``, ``impulse``, ``order``, ``fine``, row 0 the
+        first step)."""
+        from bdob_gym.contacts.driver import WATCH_M
+
+        sim, plant = self.sim, self.sim.plant
+        k0 = sim.step_index
+        contact = self.driver.block_arrays(k0, sim.control_dt, steps)
+        contact["watch_m"] = WATCH_M
+        labels = {
+            "t": np.arange(k0 + 1, k0 + steps + 1) * sim.control_dt,
+            "peak": np.zeros(steps),
+            "point": np.zeros((steps, 3)),
+            "force": np.zeros((steps, 3)),
+            "impulse": np.zeros((steps, plant.model.nbody)),
+            "order": np.zeros((steps, plant.model.nbody), dtype=np.int64),
+            "fine": np.zeros(steps, dtype=bool),
+        }
+        self._sample = sim.advance_contact(steps, {**out, **labels}, row, contact)
+        self.driver.after_block(labels["t"], labels["peak"])
+        touching = np.flatnonzero(labels["peak"] > 0)
+        if len(touching) and self.driver.active.event.is_collision:
+            self._last_collision_t = float(labels["t"][touching[-1]])
+        return labels
+
     def advance_free(self, steps: int, out: dict[str, np.ndarray], row: int) -> None:
         """``steps`` control steps with action 0 and no contact, compiled (`ArmSimulation.advance_free`):
         the same as ``steps`` calls of `step(0)` (``free_steps`` tells how many are allowed); the samples
