@@ -3,8 +3,10 @@
 For keti7 and panda, side by side in one run: the time of `bdob_gym.benchmark.episodes.run` of one 4 s
 quick-suite-like episode (fast and reference physics) against 4000 bare ``mj_step`` calls of the same
 arm's scene at 1 ms with Euler and no controller, and their ratio; fastest of ``--repeat`` interleaved
-repetitions. Also the cost of the closed loops of three stop indices by `episodes.closed_loops` (the
-open loop plus one tail per branch) against three `closed_loop`-like reruns from t = 0. ``--sensors``:
+repetitions. Beside fast physics, the same with its contact phase stepped in Python instead of compiled
+(`bdob_gym.envs.stop_signal.StopSignalEnv.advance_contact` off). Also the cost of the closed loops of
+three stop indices by `episodes.closed_loops` (the open loop plus one tail per branch) against three
+`closed_loop`-like reruns from t = 0. ``--sensors``:
 instead, the CPU time per simulated second of a 20 s collision-free episode with ``realistic`` and with
 ``faulty`` sensors, for every catalogue arm but planar2.
 
@@ -40,14 +42,23 @@ def timed(fn) -> float:
     return time.perf_counter() - t0
 
 
+def contacts_stepped(scenario: Scenario) -> None:
+    """`episodes.run` on fast physics with the contact phase stepped in Python."""
+    env = episodes.make_env(scenario)
+    env.contact_steps = lambda limit: 0
+    episodes.run_env(env, scenario.seed, scenario.plant_seed)
+    env.close()
+
+
 def bench(robot: str, repeat: int) -> str:
     scenario = Scenario(robot, "paper_cycle", "normal", "paper", "realistic", "transient", 4.0, 0, 0)
     episodes.run(scenario, physics="fast")  # compile
-    best = {"bare": float("inf"), "fast": float("inf"), "reference": float("inf")}
+    best = {"bare": float("inf"), "fast": float("inf"), "reference": float("inf"), "stepped": float("inf")}
     for _ in range(repeat):
         best["bare"] = min(best["bare"], bare_steps(robot))
         for physics in ("fast", "reference"):
             best[physics] = min(best[physics], timed(lambda p=physics: episodes.run(scenario, physics=p)))
+        best["stepped"] = min(best["stepped"], timed(lambda: contacts_stepped(scenario)))
     stops = {"a": 800, "b": 1800, "c": 3000}
     branch = min(timed(lambda: episodes.closed_loops(scenario, stops)) for _ in range(repeat))
     rerun = min(
@@ -60,7 +71,8 @@ def bench(robot: str, repeat: int) -> str:
     )
     return (
         f"{robot}: bare mj_step x4000 (Euler 1 ms) {best['bare'] * 1e3:.1f} ms | episodes.run fast "
-        f"{best['fast'] * 1e3:.0f} ms = {best['fast'] / best['bare']:.1f}x | reference "
+        f"{best['fast'] * 1e3:.0f} ms = {best['fast'] / best['bare']:.1f}x (contact phase stepped "
+        f"{best['stepped'] * 1e3:.0f} ms = {best['stepped'] / best['bare']:.1f}x) | reference "
         f"{best['reference'] * 1e3:.0f} ms = {best['reference'] / best['bare']:.1f}x | 3 closed loops: "
         f"closed_loops {branch * 1e3:.0f} ms (open loop included; branches "
         f"{(branch - best['fast']) * 1e3:.0f} ms), reruns from t=0 {rerun * 1e3:.0f} ms"
