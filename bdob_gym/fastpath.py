@@ -4,7 +4,7 @@ nominal model and controller.
 Away from contacts (no body part placed, so no contact can happen) one control step is one MuJoCo step of
 ``control_dt`` (RK4) with collision detection off; `free_block` runs many such steps in one compiled call
 (numba calling libmujoco through ctypes). Around contacts the simulation takes the fine reference steps
-(`bdob_gym.simulation`).
+(`bdob_gym.simulation`), compiled in blocks by `bdob_gym.fastcontact`.
 
 The controller's nominal terms on the fast path come from a second MuJoCo model holding the catalogue
 parameters (`MjNominal`): M(q) from ``mj_makeM``/``mj_fullM`` and C(q, q') q' + G(q) from ``mj_rne``. On the

@@ -11,7 +11,8 @@ Physics (``physics``): ``"reference"`` takes ``control_dt / physics_dt`` RK4 sub
 ``"fast"`` takes one RK4 step of the whole control step while no body part is near the arm (``fine`` is
 False; the contact driver sets it), with the controller's nominal terms from a MuJoCo copy of the nominal
 model (`bdob_gym.fastpath`), and the reference substeps while ``fine`` is True. `advance_free` runs many
-free control steps in one compiled call.
+free control steps in one compiled call, `advance_contact` those of a contact event
+(`bdob_gym.fastcontact`), with the same arithmetic as `step`.
 
 The controller needs finite input: when a sensor fault makes a measurement NaN or infinite, the controller
 (not the detector, which must see and report the fault) uses the last finite value of that channel.
