@@ -253,8 +253,11 @@ def log_contacts(
             appr[k] = v * xaxis[slot_joint[first_slot], k]
             appr[3 + k] = first_sign * _load_f64(c + layout[7] + 8 * k)
         mj_jac(m_addr, d_addr, jacp.ctypes.data, 0, c + layout[6], first_body)
-        appr_jacp[:, :] = jacp
-        appr_qvel[:] = qvel_all
+        for k in range(3):
+            for i in range(jacp.shape[1]):
+                appr_jacp[k, i] = jacp[k, i]
+        for i in range(qvel_all.shape[0]):
+            appr_qvel[i] = qvel_all[i]
 
 
 @njit
