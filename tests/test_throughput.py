@@ -86,13 +86,14 @@ def _faulty_episode(name: str, velocity: str, compiled: bool) -> tuple[episodes.
         env.advance_free = lambda m, out, row: (blocks.append(m), advance(m, out, row))  # type: ignore
     else:
         env.free_steps = lambda limit: 0  # type: ignore[method-assign]
+        env.contact_steps = lambda limit: 0  # type: ignore[method-assign]
     return episodes.run_env(env, seed=2, plant_seed=1), env, sum(blocks)
 
 
 @pytest.mark.parametrize("name, velocity", [("keti7", "drive"), ("panda", "drive"), ("keti7", "difference")])
 def test_faulty_episode_compiled_between_faults_equals_stepping(name, velocity):
-    """Compiled blocks between sensor faults (settled drifts folded in) record the per-step fast path
-    bit for bit, with every fault kind and a contact in the episode."""
+    """Compiled blocks between sensor faults (settled drifts folded in), free and in contact, record the
+    per-step fast path bit for bit, with every fault kind and a contact in the episode."""
     compiled, env, block_steps = _faulty_episode(name, velocity, compiled=True)
     stepped = _faulty_episode(name, velocity, compiled=False)[0]
     horizon = compiled.recording.t[-1]
@@ -103,6 +104,10 @@ def test_faulty_episode_compiled_between_faults_equals_stepping(name, velocity):
         np.testing.assert_array_equal(getattr(compiled.recording, key), getattr(stepped.recording, key))
     np.testing.assert_array_equal(compiled.sensor_fault, stepped.sensor_fault)
     assert compiled.sensor_fault.any()
+    np.testing.assert_array_equal(compiled.tau_ext, stepped.tau_ext)
+    assert [c.onset for c in compiled.contacts] == [c.onset for c in stepped.contacts]
+    for c, d in zip(compiled.contacts, stepped.contacts, strict=True):
+        np.testing.assert_array_equal(c.force_n, d.force_n)
 
 
 def _contact_episode(name: str, kind: str, compiled: bool) -> tuple[episodes.Episode, list]:
