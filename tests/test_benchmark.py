@@ -293,3 +293,20 @@ def test_resume_into_another_suites_folder_is_refused(smoke_run, tmp_path):
     (copy / runner.EPISODES_FILE).write_text("".join(lines + lines[:1]))
     with pytest.raises(ValueError, match=rf"episodes.jsonl:{len(lines) + 1}: duplicate of line 1"):
         runner.read_lines(copy / runner.EPISODES_FILE)
+
+
+def test_rematch_rescores_the_matching_and_keeps_the_closed_loops(smoke_run, tmp_path):
+    import shutil
+
+    copy = tmp_path / "rematch"
+    shutil.copytree(smoke_run[0], copy)
+    rows = runner.read_lines(copy / runner.EPISODES_FILE)
+    stale = rows[0]
+    stale["false_alarms"] += 7  # as an older matching rule might have counted
+    stale["closed"]["marker"] = "kept"  # the closed loop is not rerun when its first alarm is unchanged
+    (copy / runner.EPISODES_FILE).write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in rows))
+    assert runner.rematch(copy, progress=False) == 1
+    fresh = {(r["key"], r["detector"]): r for r in runner.read_lines(copy / runner.EPISODES_FILE)}
+    again = fresh[(stale["key"], stale["detector"])]
+    assert again["false_alarms"] == stale["false_alarms"] - 7 and again["closed"]["marker"] == "kept"
+    assert _table(copy) != [] and len(fresh) == len(rows)

@@ -120,3 +120,16 @@ def test_partial_auc():
     assert stats.partial_auc([0.0], [1.0], 10.0) == pytest.approx(1.0)
     # detection 0.5 from 5 per hour on: the area is half of the second half
     assert stats.partial_auc([20.0, 5.0], [1.0, 0.5], 10.0) == pytest.approx(0.25, abs=1e-3)
+
+
+def test_an_alarm_late_in_a_long_push_is_neither_a_detection_nor_false():
+    """A push from 1.0 s to 2.5 s: its detection window ends at 2.0 s (MAX_WINDOW_S), but an alarm that
+    rises at 2.2 s, while the person still pushes, is caused by the contact: not a false alarm, and the
+    push is not collision-free time."""
+    push = Touch(1.0, 2.5)
+    m = matching.match(T, alarm_between((2.2, 2.3)), np.zeros_like(T, bool), [push])
+    assert m.detected == (False,) and m.false_alarms == 0
+    assert m.free_time_s == pytest.approx(10.0 - (2.5 + matching.AFTER_S - 1.0), abs=2e-3)
+    # the same alarm after the push (and AFTER_S) is false
+    m = matching.match(T, alarm_between((2.7, 2.8)), np.zeros_like(T, bool), [push])
+    assert m.false_alarms == 1

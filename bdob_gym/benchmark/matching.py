@@ -21,9 +21,10 @@ recorded. The rules (benchmark version 1):
   previous alarm run merge into its event (a stopped arm, or a chattering alarm, is one event). An event
   is classified by the sample at which it began: a **fault stop** when the detector reported a sensor
   fault there (the correct fail-safe reaction, not counted as false), **true** inside a collision's
-  window (base collisions included: a contact did happen), an **interaction stop** inside the window of
-  an intended (guiding) contact, and otherwise a **false alarm**.
-- **Collision-free time** is the episode minus the windows of all contacts; false alarms per hour are
+  span (its whole contact plus ``AFTER_S``, which for a long push is longer than its detection window;
+  base collisions included: a contact did happen), an **interaction stop** inside the span of an
+  intended (guiding) contact, and otherwise a **false alarm**.
+- **Collision-free time** is the episode minus the spans of all contacts; false alarms per hour are
   counted on it. (Version 0 also cut it into ``ROC_WINDOW_S`` windows for a false-positive rate; the
   ``free_windows`` and ``false_windows`` counts are kept for that v0 field.)
 """
@@ -105,7 +106,14 @@ def alarm_events(t: np.ndarray, alarm: np.ndarray) -> np.ndarray:
 
 
 def window(contact: ContactLabel) -> tuple[float, float]:
+    """The detection window: onset to ``end + AFTER_S``, at most ``MAX_WINDOW_S`` after the onset."""
     return contact.onset, min(contact.end + AFTER_S, contact.onset + MAX_WINDOW_S)
+
+
+def span(contact: ContactLabel) -> tuple[float, float]:
+    """The whole contact and ``AFTER_S`` after it: an alarm raised in it is not false, and it is not
+    collision-free time (a push may last longer than a detection window)."""
+    return contact.onset, contact.end + AFTER_S
 
 
 def match(t: np.ndarray, alarm: np.ndarray, fault: np.ndarray, contacts: Sequence[ContactLabel]) -> Match:
@@ -125,7 +133,7 @@ def match(t: np.ndarray, alarm: np.ndarray, fault: np.ndarray, contacts: Sequenc
         masked.append(bool(on_at_onset and not len(rises)))
         delays.append(float((rises[0] - c.onset) * 1e3) if len(rises) else None)
     false_alarms = fault_stops = interaction_stops = 0
-    windows = [(*window(c), c.collision) for c in contacts]
+    windows = [(*span(c), c.collision) for c in contacts]
     false_times = []
     for k in alarm_events(t, alarm):
         tk = t[k]

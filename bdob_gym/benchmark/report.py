@@ -231,6 +231,7 @@ def _version1(rows: list[dict]) -> dict | None:
         "counts": scoring.counts(data),
         "transient_impacts": scoring.transient_impacts(data),
         "breakdowns": scoring.breakdowns(data, points),
+        "by_sensors": scoring.by_sensors(rows),
     }
 
 
@@ -322,6 +323,25 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
             ]
         )
     lines += _table_lines(header, body)
+    if v1 is not None and v1.get("by_sensors"):
+        lines += [
+            "",
+            "### Operating points within each sensor preset (scale chosen on its validation robots)",
+            "",
+        ]
+        body = []
+        for e in v1["by_sensors"]:
+            cells = [e["sensors"], e["detector"]]
+            for tag in ("1fah", "10fah"):
+                met = "" if e[f"budget_met_{tag}"] else " (not met)"
+                cells.append(
+                    f"{_fmt(e[f'detection_rate_at_{tag}'])} {_fmt(e[f'detection_rate_at_{tag}_ci'])}, "
+                    f"{_fmt(e[f'false_alarms_per_hour_at_{tag}'])}/h at {_fmt(e[f'scale_{tag}'])}x{met}"
+                )
+            cells += [_fmt(e["delay_ms_median_at_10fah"]), _fmt(e["pauc_10fah"])]
+            body.append(cells)
+        header = ["sensors", "detector", "@1/h: det. rate, test false alarms/h, scale", "@10/h: the same"]
+        lines += _table_lines([*header, "delay ms @10/h", "pAUC 0-10/h"], body)
     lines += [
         "",
         "### Harm in the closed loop (quasi-static collisions, calibrated thresholds, stop and hold)",
@@ -457,6 +477,7 @@ def write(out: Path | str, plots: bool = True) -> list[dict]:
         write_atomic(out / "breakdown.csv", _csv([_clean(b) for b in v1["breakdowns"]]))
         curves = [{"detector": r["detector"], **p} for r in clean for p in r.get("curve", [])]
         write_atomic(out / "operating_points.csv", _csv([_clean(c) for c in curves]))
+        write_atomic(out / "by_sensors.csv", _csv([_clean(e) for e in v1["by_sensors"]]))
         summary = {"counts": v1["counts"], "transient_impacts": v1["transient_impacts"]}
         write_atomic(out / "summary.json", json.dumps(_clean(summary), indent=1))
     write_atomic(out / "leaderboard.md", text)

@@ -167,13 +167,18 @@ def calibrate_key(key: str, scenarios: tuple[Scenario, ...], detector_names: lis
 
 
 def score_scenario(
-    scenario: Scenario, detector_names: list[str], calibration: dict, closed_loop: str = "all"
+    scenario: Scenario,
+    detector_names: list[str],
+    calibration: dict,
+    closed_loop: str = "all",
+    stored: dict[str, dict] | None = None,
 ) -> list[dict]:
     """Record ``scenario`` once, replay it through every detector at every threshold scale, then run it
     closed-loop from each detector's first alarm at the calibrated thresholds.
 
     ``calibration`` is the result of `calibrate_key` for the scenario's calibration key; ``closed_loop``
-    is the suite's `Suite.closed_loop` rule."""
+    is the suite's `Suite.closed_loop` rule. With ``stored`` (detector -> its stored row), the closed
+    loop is not rerun: its stored fields are kept where the first alarm is unchanged (`rematch`)."""
     thresholds, errors = calibration["thresholds"], calibration["errors"]
     started = time.perf_counter()
     recorded = episodes.run(scenario)
@@ -207,6 +212,12 @@ def score_scenario(
         row["record_s"] = t_record
         rows[name] = row
     collisions = [c for c in recorded.contacts if c.collision]
+    if stored is not None:
+        first_alarm = {
+            name: k
+            for name, k in first_alarm.items()
+            if not _keep_closed(stored.get(name), rows[name], rec.t, k)
+        }
     if collisions and first_alarm:
         started = time.perf_counter()
         closed = (
@@ -232,6 +243,88 @@ def score_scenario(
         if row["status"] == "ok" and "closed" not in row:
             row["closed"] = {"stop_time": None, "collisions": []}
     return list(rows.values())
+
+
+def _keep_closed(old: dict | None, row: dict, t: np.ndarray, first_alarm: int | None) -> bool:
+    """Whether a stored row's closed loop still holds for the new replay ``row``: same first alarm, same
+    collisions and delays (what the closed-loop fields are built from); then they are copied over."""
+    if old is None or old.get("status") != "ok" or "closed" not in old or row.get("status") != "ok":
+        return False
+    stop = None if first_alarm is None else float(t[first_alarm])
+    same = old["closed"].get("stop_time") == stop or old["closed"].get("source") == "open loop"
+    same = same and [(c["onset"], c["delay_ms"]) for c in old["collisions"]] == [
+        (c["onset"], c["delay_ms"]) for c in row["collisions"]
+    ]
+    if same:
+        row["closed"] = old["closed"]
+        for key in ("closed_loop_s",):
+            if key in old:
+                row[key] = old[key]
+    return same
+
+
+def rematch(
+    out: Path | str, executor: LocalExecutor | RayExecutor | None = None, progress: bool = True
+) -> int:
+    """Score a finished run's stored scenarios again with today's matching and replay (after a change of
+    the matching rules), keeping each closed loop whose first alarm and collisions are unchanged; the
+    episodes file is replaced atomically. Returns how many rows changed."""
+    out = Path(out)
+    with _locked(out):
+        rows = read_lines(out / EPISODES_FILE)
+        calibrations = {}
+        for path in (out / "calibration").glob("*.json"):
+            calibration = json.loads(path.read_text())
+            calibrations[calibration["key"]] = calibration
+        by_key: dict[str, dict[str, dict]] = {}
+        for row in rows:
+            by_key.setdefault(row["key"], {})[row["detector"]] = row
+        suite_rule = _closed_loop_rule(json.loads((out / "suite.json").read_text()))
+        jobs = []
+        for stored in by_key.values():
+            scenario = Scenario(**next(iter(stored.values()))["scenario"])
+            if scenario.contacts == "off":
+                continue  # no contact: nothing that matching could classify differently
+            jobs.append(
+                (scenario, sorted(stored), calibrations[scenario.calibration_key], suite_rule, stored)
+            )
+        new: dict[tuple[str, str], dict] = {}
+        with _progress(progress)(total=len(jobs), desc="rematch", unit="episode") as pbar:
+
+            def keep(result: list[dict]) -> None:
+                for row in result:
+                    old = by_key[row["key"]][row["detector"]]
+                    row["suite"], row["suite_version"] = old.get("suite"), old.get("suite_version")
+                    new[(row["key"], row["detector"])] = row
+                pbar.update(1)
+
+            (executor or LocalExecutor()).map(score_scenario, jobs, keep)
+        changed = 0
+        merged = []
+        for row in rows:
+            replacement = new.get((row["key"], row["detector"]), row)
+            changed += json.dumps(_scores(replacement), sort_keys=True) != json.dumps(
+                _scores(row), sort_keys=True
+            )
+            merged.append(replacement)
+        write_atomic(out / EPISODES_FILE, "".join(json.dumps(r, sort_keys=True) + "\n" for r in merged))
+        return changed
+
+
+def _closed_loop_rule(suite_file: dict) -> str:
+    """The closed-loop rule of a stored run: as written, else the named suite's, else ``all``."""
+    if "closed_loop" in suite_file:
+        return suite_file["closed_loop"]
+    from bdob_gym.benchmark import suites
+
+    try:
+        return suites.make(suite_file.get("suite", "")).closed_loop
+    except ValueError:
+        return "all"
+
+
+def _scores(row: dict) -> dict:
+    return {k: v for k, v in row.items() if not k.endswith("_s") and k != "us_per_step"}
 
 
 def _needs_closed_loop(scenario: Scenario, collisions: list, rule: str) -> bool:
@@ -514,6 +607,7 @@ def _run_locked(
                 "version": suite.version,
                 "description": suite.description,
                 "detectors": detector_names,
+                "closed_loop": suite.closed_loop,
             },
             indent=2,
         ),

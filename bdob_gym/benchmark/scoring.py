@@ -288,6 +288,31 @@ def breakdowns(data: SuiteData, points: dict[str, dict], budget: float = 10.0) -
     return out
 
 
+def by_sensors(rows: list[dict]) -> list[dict]:
+    """Operating points within each sensor preset: the scale for each budget chosen on that preset's
+    validation episodes, the figures on its test episodes (a deployment knows its sensors; with faulty
+    ones, undetected faults such as spikes and drifts look like collisions and set the false alarms)."""
+    out = []
+    for preset in sorted({r["scenario"]["sensors"] for r in rows}):
+        data = SuiteData([r for r in rows if r["scenario"]["sensors"] == preset])
+        if not data.test_keys or not data.val_keys:
+            continue
+        for det in data.detectors:
+            op = operating_points(data, det)
+            op.pop("draws")
+            entry = {"sensors": preset, "detector": det}
+            for budget in BUDGETS:
+                tag = _tag(budget)
+                entry[f"scale_{tag}"] = op[f"scale_{tag}"]
+                entry[f"budget_met_{tag}"] = op[f"budget_met_{tag}"]
+                for name in ("detection_rate_at", "false_alarms_per_hour_at", "delay_ms_median_at"):
+                    entry[f"{name}_{tag}"] = op[f"{name}_{tag}"]["value"]
+                    entry[f"{name}_{tag}_ci"] = op[f"{name}_{tag}"]["ci"]
+            entry["pauc_10fah"] = op["pauc_10fah"]
+            out.append(entry)
+    return out
+
+
 def rank_v1(table: list[dict], draws: dict[str, np.ndarray]) -> list[dict]:
     """Order by detection rate at 10 false alarms per hour; mark ties with the row above (paired)."""
     key = f"detection_rate_at_{_tag(10.0)}"
