@@ -1,9 +1,10 @@
 """Regenerate LEADERBOARD.md: every built-in detector (plus any ``--extra module:Class``) on standard-v1.
 
-    python scripts/leaderboard.py [--workers 2] [--out runs/standard-v0] [--extra my_pkg.det:MyDetector]
+    python scripts/leaderboard.py [--suite standard-v1] [--workers 2] [--out runs/<suite>] [--extra pkg.mod:Det]
 
-Resumable (rerun the same command after an interruption). Writes the run folder and copies its table to
-LEADERBOARD.md at the repository root, with the command, the timings and the suite's description.
+Resumable (rerun the same command after an interruption; ``timing.json`` keeps the wall time of every
+part). Writes the run folder and copies its table to LEADERBOARD.md at the repository root, with the
+command, the timings and the suite's description.
 """
 
 from __future__ import annotations
@@ -40,23 +41,28 @@ def main() -> None:
     record = sum(r["record_s"] for r in ok) / len(names)
     closed = sum(r.get("closed_loop_s", 0.0) for r in ok)
     replay = sum(r["us_per_step"] * r["samples"] for r in ok) / 1e6
+    timing_path = out / "timing.json"
+    previous = json.loads(timing_path.read_text()) if timing_path.exists() else {}
+    parts = [*previous.get("parts", []), {"wall_s": elapsed, "workers": args.workers}]
+    wall = sum(p["wall_s"] for p in parts)
     timing = {
-        "wall_s": elapsed,
+        "wall_s": wall,
+        "parts": parts,
         "record_s": record,
         "closed_loop_s": closed,
         "replay_s": replay,
         "workers": args.workers,
         "episodes": len(suite.tests),
     }
-    (out / "timing.json").write_text(json.dumps(timing, indent=1))
+    timing_path.write_text(json.dumps(timing, indent=1))
     text = report.markdown(table, f"bdob-gym leaderboard: {suite.name} (version {suite.version})")
     text += (
         f"\n{suite.description}.\n\n"
         f"Command: `python scripts/leaderboard.py --suite {suite.name} --workers {args.workers}`. "
-        f"This run: {elapsed / 60:.1f} min wall with {args.workers} workers on a 2-core machine (CPU time: "
+        f"This run: {wall / 60:.1f} min wall with {args.workers} workers on a 2-core machine"
+        f"{f' in {len(parts)} parts (resumed)' if len(parts) > 1 else ''} (CPU time of the test episodes: "
         f"recording {record / 60:.1f} min, closed loop {closed / 60:.1f} min, "
-        f"replay scoring {replay:.1f} s); "
-        "resumed runs report only the time of their last part.\n"
+        f"replay scoring {replay / 60:.1f} min; calibration not counted).\n"
     )
     (ROOT / "LEADERBOARD.md").write_text(text)
     print(text)
