@@ -1,6 +1,6 @@
 """Regenerate LEADERBOARD.md: every built-in detector (plus any ``--extra module:Class``) on standard-v1.
 
-    python scripts/leaderboard.py [--suite standard-v1] [--workers 2] [--out runs/<suite>] [--extra pkg.mod:Det]
+    python scripts/leaderboard.py [--suite standard-v1] [--workers 2] [--out DIR] [--extra pkg.mod:Det]
 
 Resumable (rerun the same command after an interruption; ``timing.json`` keeps the wall time of every
 part). Writes the run folder and copies its table to LEADERBOARD.md at the repository root, with the
