@@ -40,9 +40,7 @@ def test_an_alarm_on_before_the_onset_is_a_false_alarm_and_the_collision_is_mask
     assert m.detected == (False,) and m.masked == (True,) and m.delay_ms == (None,)
     assert m.false_alarms == 1
     # the alarm falls and rises again inside the window: a detection after all
-    m = matching.match(
-        T, alarm_between((0.9, 0.95), (1.03, 1.2)), np.zeros_like(T, bool), [Touch(1.0, 1.01)]
-    )
+    m = matching.match(T, alarm_between((0.9, 0.95), (1.03, 1.2)), np.zeros_like(T, bool), [Touch(1.0, 1.01)])
     assert m.detected == (True,) and m.masked == (False,)
     assert m.delay_ms[0] == pytest.approx(30.0, abs=1e-6)
 
@@ -129,7 +127,14 @@ def test_an_alarm_late_in_a_long_push_is_neither_a_detection_nor_false():
     push = Touch(1.0, 2.5)
     m = matching.match(T, alarm_between((2.2, 2.3)), np.zeros_like(T, bool), [push])
     assert m.detected == (False,) and m.false_alarms == 0
-    assert m.free_time_s == pytest.approx(10.0 - (2.5 + matching.AFTER_S - 1.0), abs=2e-3)
-    # the same alarm after the push (and AFTER_S) is false
-    m = matching.match(T, alarm_between((2.7, 2.8)), np.zeros_like(T, bool), [push])
+    after = matching.AFTER_S + matching.SETTLE_S
+    assert m.free_time_s == pytest.approx(10.0 - (2.5 + after - 1.0), abs=2e-3)
+    # an alarm while the arm recovers (within SETTLE_S) is not false either; one after that is
+    m = matching.match(
+        T, alarm_between((2.5 + after - 0.2, 2.5 + after - 0.1)), np.zeros_like(T, bool), [push]
+    )
+    assert m.false_alarms == 0
+    m = matching.match(
+        T, alarm_between((2.5 + after + 0.1, 2.5 + after + 0.2)), np.zeros_like(T, bool), [push]
+    )
     assert m.false_alarms == 1

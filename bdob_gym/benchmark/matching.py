@@ -21,9 +21,10 @@ recorded. The rules (benchmark version 1):
   previous alarm run merge into its event (a stopped arm, or a chattering alarm, is one event). An event
   is classified by the sample at which it began: a **fault stop** when the detector reported a sensor
   fault there (the correct fail-safe reaction, not counted as false), **true** inside a collision's
-  span (its whole contact plus ``AFTER_S``, which for a long push is longer than its detection window;
-  base collisions included: a contact did happen), an **interaction stop** inside the span of an
-  intended (guiding) contact, and otherwise a **false alarm**.
+  span (its whole contact, which for a long push outlasts its detection window, plus ``AFTER_S`` and
+  ``SETTLE_S``, the recovery of the arm and the filters; base collisions included: a contact did
+  happen), an **interaction stop** inside the span of an intended (guiding) contact, and otherwise a
+  **false alarm**.
 - **Collision-free time** is the episode minus the spans of all contacts; false alarms per hour are
   counted on it. (Version 0 also cut it into ``ROC_WINDOW_S`` windows for a false-positive rate; the
   ``free_windows`` and ``false_windows`` counts are kept for that v0 field.)
@@ -41,6 +42,11 @@ AFTER_S = 0.1
 MAX_WINDOW_S = 1.0
 REFRACTORY_S = 0.5
 ROC_WINDOW_S = 1.0
+SETTLE_S = 1.0
+"""Time after a contact (beyond ``AFTER_S``) in which the arm and the filters recover from it: in the
+open-loop replay the arm is not stopped, so an alarm raised by the recovery is a late reaction to the
+contact, which a deployed arm, stopped at its first alarm, would never see. It is neither a detection nor
+a false alarm, and not collision-free time."""
 OBSERVABLE_FLOOR_NM = 0.05
 """Smallest true external joint torque (N m, on some joint, at some instant of the contact) for which a
 collision counts as observable by a joint-torque method."""
@@ -111,9 +117,9 @@ def window(contact: ContactLabel) -> tuple[float, float]:
 
 
 def span(contact: ContactLabel) -> tuple[float, float]:
-    """The whole contact and ``AFTER_S`` after it: an alarm raised in it is not false, and it is not
-    collision-free time (a push may last longer than a detection window)."""
-    return contact.onset, contact.end + AFTER_S
+    """The whole contact, ``AFTER_S`` and ``SETTLE_S`` after it: an alarm raised in it is not false, and it
+    is not collision-free time (a push may last longer than a detection window; see ``SETTLE_S``)."""
+    return contact.onset, contact.end + AFTER_S + SETTLE_S
 
 
 def match(t: np.ndarray, alarm: np.ndarray, fault: np.ndarray, contacts: Sequence[ContactLabel]) -> Match:
