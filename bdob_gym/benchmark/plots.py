@@ -163,7 +163,7 @@ def tradeoff(out: Path, table: list[dict]) -> None:
     ax.set(
         xlabel="false alarms per hour of collision-free motion (test)",
         ylabel="detection rate (observable collisions)",
-        title="Trade-off over threshold scale 0.5x-8x (square: 1/h point, circle: 10/h point)",
+        title="Trade-off, threshold scale 0.5x-8x in order (square: 1/h point, circle: 10/h point)",
         ylim=(0, 1.02),
     )
     ax.set_xlim(left=0.0)

@@ -15,7 +15,8 @@ Definitions (stated once, here; the matching rules are in `bdob_gym.benchmark.ma
   detection, the time and the impulse above the body region's ISO/TS 15066 quasi-static limit.
   **Safety score** = 1 - (impulse above the limit with the stop) / (impulse above the limit without a stop,
   the open-loop recording), summed over those collisions: the share of the excess impulse that detection
-  and reaction removed (1: all of it; 0: the stop changed nothing). Transient impact peaks come before
+  and reaction removed (1: all of it; 0: the stop changed nothing; negative: the stop made it worse, as
+  the stiff brake-and-hold does against a clamp). Transient impact peaks come before
   any stop can act: they are reported apart, by impact speed, and credited to no detector.
 - **Intervals**: 95 %, stratified two-stage bootstrap over physical robots and episodes (`stats`).
 - **Ranking**: by ``detection_rate_at_10fah``; a row is marked tied when the paired interval of its
