@@ -28,8 +28,9 @@ import numpy as np
 
 from bdob_gym import reactions
 from bdob_gym.nominal import NominalTerms
-from bdob_gym.plant_kernels import computed_torque, quintic_sample
+from bdob_gym.plant_kernels import quintic_sample
 from bdob_gym.reactions import Brake, Reaction, TaskHandover  # noqa: F401  (Brake: re-exported)
+from bdob_gym.reactions.tracking import computed_torque_step
 from bdob_gym.robots.robot import Robot
 
 
@@ -254,24 +255,9 @@ class Controller:
         if self.mode == "computed_torque":
             dt_int = 0.0 if self._t_last is None else t - self._t_last
             self._t_last = t
-            tau = np.empty(self.robot.dof)
-            computed_torque(
-                np.asarray(q_ref, dtype=float),
-                np.asarray(dq_ref, dtype=float),
-                np.asarray(ddq_ref, dtype=float),
-                terms.q,
-                terms.dq,
-                terms.M,
-                terms.Cdq,
-                terms.G,
-                terms.friction,
-                self._integral,
-                dt_int,
-                wn,
-                self._tau_max,
-                tau,
+            return computed_torque_step(
+                q_ref, dq_ref, ddq_ref, terms, self._integral, dt_int, wn, self._tau_max
             )
-            return tau
         e, de = q_ref - terms.q, dq_ref - terms.dq
         tau = self._diag * (wn * wn * e + 2 * zeta * wn * de) + terms.G
         return np.clip(tau, -self.robot.tau_max, self.robot.tau_max)

@@ -145,19 +145,7 @@ class _Recorder:
         if not info["contact"]:
             return
         active, plant = self.env.driver.active, self.env.sim.plant
-        entry = self.touching.setdefault(
-            id(active),
-            {
-                "active": active,
-                "t": [],
-                "f": [],
-                "point": [],
-                "force": [],
-                "impulse": {},
-                "tau_ext": [],
-                "speed": plant.approach_speed,
-            },
-        )
+        entry = self._entry(active, plant)
         entry["t"].append(info["t"])
         entry["f"].append(info["contact_force_peak"])
         entry["point"].append(plant.step_point.copy())
@@ -168,14 +156,9 @@ class _Recorder:
         if entry["speed"] is None:
             entry["speed"] = plant.approach_speed
 
-    def store_block(self, labels: dict[str, np.ndarray]) -> None:
-        """The contact labels of a compiled block of steps (`StopSignalEnv.advance_contact`), as `store`
-        keeps them step by step; the samples and ``tau_ext`` are already in place."""
-        touching = np.flatnonzero(labels["peak"] > 0)
-        if not len(touching):
-            return
-        active, plant = self.env.driver.active, self.env.sim.plant
-        entry = self.touching.setdefault(
+    def _entry(self, active, plant) -> dict:
+        """The labels gathered so far of contact ``active`` (a new, empty record at its first touch)."""
+        return self.touching.setdefault(
             id(active),
             {
                 "active": active,
@@ -188,6 +171,15 @@ class _Recorder:
                 "speed": plant.approach_speed,
             },
         )
+
+    def store_block(self, labels: dict[str, np.ndarray]) -> None:
+        """The contact labels of a compiled block of steps (`StopSignalEnv.advance_contact`), as `store`
+        keeps them step by step; the samples and ``tau_ext`` are already in place."""
+        touching = np.flatnonzero(labels["peak"] > 0)
+        if not len(touching):
+            return
+        active, plant = self.env.driver.active, self.env.sim.plant
+        entry = self._entry(active, plant)
         rows = touching + round(labels["t"][0] / self.env.sim.control_dt)
         entry["t"].extend(float(t) for t in labels["t"][touching])
         entry["f"].extend(float(f) for f in labels["peak"][touching])

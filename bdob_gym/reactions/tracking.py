@@ -18,6 +18,31 @@ from bdob_gym.nominal import NominalTerms
 from bdob_gym.plant_kernels import computed_torque
 
 
+def computed_torque_step(
+    q_ref, dq_ref, ddq_ref, terms: NominalTerms, integral: np.ndarray, dt_int: float, wn: float, tau_max
+) -> np.ndarray:
+    """One step of the computed-torque law of `bdob_gym.control` (poles at -wn), clipped to ``tau_max``;
+    ``integral`` (the integral of the tracking error) advances by e dt_int in place."""
+    tau = np.empty(len(tau_max))
+    computed_torque(
+        np.asarray(q_ref, dtype=float),
+        np.asarray(dq_ref, dtype=float),
+        np.asarray(ddq_ref, dtype=float),
+        terms.q,
+        terms.dq,
+        terms.M,
+        terms.Cdq,
+        terms.G,
+        terms.friction,
+        integral,
+        dt_int,
+        wn,
+        tau_max,
+        tau,
+    )
+    return tau
+
+
 @dataclass(frozen=True)
 class Brake:
     """Braking reference from (q_0, v_0) at t_0 to standstill at t_0 + T (see the module docstring)."""
@@ -73,21 +98,4 @@ class Tracker:
             return self.pd_diag * (wn * wn * e + 2 * self.zeta * wn * de) + terms.G
         dt_int = 0.0 if self.t_last is None else t - self.t_last
         self.t_last = t
-        tau = np.empty(len(tau_max))
-        computed_torque(
-            np.asarray(q_ref, dtype=float),
-            np.asarray(dq_ref, dtype=float),
-            np.asarray(ddq_ref, dtype=float),
-            terms.q,
-            terms.dq,
-            terms.M,
-            terms.Cdq,
-            terms.G,
-            terms.friction,
-            self.integral,
-            dt_int,
-            wn,
-            tau_max,
-            tau,
-        )
-        return tau
+        return computed_torque_step(q_ref, dq_ref, ddq_ref, terms, self.integral, dt_int, wn, tau_max)
