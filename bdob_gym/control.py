@@ -28,7 +28,7 @@ import numpy as np
 
 from bdob_gym import reactions
 from bdob_gym.nominal import NominalTerms
-from bdob_gym.plant_kernels import quintic_sample
+from bdob_gym.plant_kernels import QUINTIC, TrackingLaw, quintic_sample
 from bdob_gym.reactions import Brake, Reaction, TaskHandover  # noqa: F401  (Brake: re-exported)
 from bdob_gym.reactions.tracking import computed_torque_step
 from bdob_gym.robots.robot import Robot
@@ -50,10 +50,10 @@ class Hold:
         zero = np.zeros_like(self.q)
         return self.q, zero, zero
 
-    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
-        """The hold as a compiled `quintic_sample` reference: one still move from ``q`` to ``q``."""
+    def kernel_reference(self) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, bool]:
+        """The hold as a compiled `reference_sample` reference: one still move from ``q`` to ``q``."""
         q = np.asarray(self.q, dtype=float)
-        return np.array([q, q]), np.array([0.0, 1.0, 2.0]), np.array([1.0, 1.0]), True
+        return QUINTIC, np.array([q, q]), np.array([0.0, 1.0, 2.0]), np.array([1.0, 1.0]), True
 
 
 def quintic(s: float) -> tuple[float, float, float]:
@@ -108,9 +108,9 @@ class PointToPoint:
         quintic_sample(self.waypoints, self._starts, self._durations, self.cycle, float(t), q, dq, ddq)
         return q, dq, ddq
 
-    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
-        """(waypoints, starts, durations, cycle): what the compiled `quintic_sample` needs."""
-        return self.waypoints, self._starts, self._durations, self.cycle
+    def kernel_reference(self) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, bool]:
+        """(kind, waypoints, starts, durations, cycle): what the compiled `reference_sample` needs."""
+        return QUINTIC, self.waypoints, self._starts, self._durations, self.cycle
 
 
 @dataclass(frozen=True)
@@ -242,6 +242,25 @@ class Controller:
         self.task = self.reference = trajectory
         self.stopped_at = None
         self.active = None
+
+    def tracking_law(self) -> TrackingLaw | None:
+        """The law of the next command as compiled steps can run it: the task's computed torque, or the
+        stop reaction's where it has one (`bdob_gym.reactions.Reaction.tracking_law`); None otherwise
+        (``pd_gravity``, a task reference without a compiled form, a reaction that is not computed
+        torque). `compiled_to` takes the clock back after the steps."""
+        if self.active is not None:
+            return self.active.tracking_law()
+        if self.mode != "computed_torque" or not hasattr(self.reference, "kernel_reference"):
+            return None
+        return TrackingLaw(
+            *self.reference.kernel_reference(), self.gains.omega_n, self._integral, self._t_last
+        )
+
+    def compiled_to(self, t_last: float) -> None:
+        """After compiled steps of `tracking_law`: the time of their last command (s)."""
+        self._t_last = t_last
+        if self.active is not None:
+            self.active.compiled_to(t_last)
 
     def torque(self, t: float, terms: NominalTerms, estimate: np.ndarray | None = None) -> np.ndarray:
         """Commanded joint torque (N m, clipped to the torque limits) at time ``t``; while stopped, the

@@ -27,7 +27,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from bdob_gym.fastpath import _fn, _vp, coarse_physics, nominal_terms
-from bdob_gym.plant_kernels import computed_torque, quintic_sample
+from bdob_gym.plant_kernels import computed_torque, reference_sample
 from bdob_gym.sensors import _add_settled_drift, _measure
 
 mj_step = _fn("mj_step", [_vp, _vp])
@@ -305,6 +305,7 @@ def contact_block(
     timestep,
     n_sub,
     fine_dt,
+    kind,
     waypoints,
     starts,
     durations,
@@ -396,7 +397,7 @@ def contact_block(
                     fine = True
                     break
         out_fine[j] = fine
-        quintic_sample(waypoints, starts, durations, cycle, t, q_ref, dq_ref, ddq_ref)
+        reference_sample(kind, waypoints, starts, durations, cycle, t, q_ref, dq_ref, ddq_ref)
         dt_int = t - t_last if has_t_last else 0.0
         has_t_last = True
         t_last = t

@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from bdob_gym.plant_kernels import computed_torque, quintic_sample
+from bdob_gym.plant_kernels import computed_torque, reference_sample
 from bdob_gym.robots.robot import Robot
 from bdob_gym.robots.scene import build_scene
 from bdob_gym.sensors import NOISE_BLOCK, _add_settled_drift, _measure
@@ -112,6 +112,7 @@ def free_block(
     acc_factor,
     v_eps,
     frictionless,
+    kind,
     waypoints,
     starts,
     durations,
@@ -159,7 +160,7 @@ def free_block(
     q_prev = q_m.copy()
     for j in range(steps):
         t = (k0 + j) * dt
-        quintic_sample(waypoints, starts, durations, cycle, t, q_ref, dq_ref, ddq_ref)
+        reference_sample(kind, waypoints, starts, durations, cycle, t, q_ref, dq_ref, ddq_ref)
         dt_int = t - t_last if has_t_last else 0.0
         has_t_last = True
         t_last = t
@@ -240,4 +241,4 @@ class MjNominal:
         )
 
 
-__all__ = ["NOISE_BLOCK", "MjNominal", "coarse_physics", "free_block", "nominal_terms", "quintic_sample"]
+__all__ = ["NOISE_BLOCK", "MjNominal", "coarse_physics", "free_block", "nominal_terms"]

@@ -1,13 +1,36 @@
 """Compiled per-step work of the simulation (numba): the smooth Coulomb friction at the substep midpoint,
-the quintic point-to-point reference, the computed-torque law (the same arithmetic as the numpy forms
-they replace) and a finiteness check."""
+the references a computed-torque law follows (the quintic point-to-point task, the braking reference of a
+stop), the computed-torque law (the same arithmetic as the numpy forms they replace) and a finiteness
+check.
+
+A reference reaches the compiled steps as ``(kind, waypoints, starts, durations, cycle)``
+(`reference_sample`): kind `QUINTIC` is `bdob_gym.control.PointToPoint`'s arrays; kind `BRAKE` is
+`bdob_gym.reactions.tracking.Brake` with ``waypoints = [q_0, v_0]``, ``starts = [t_0]``,
+``durations = [T]``."""
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+
+
+class TrackingLaw(NamedTuple):
+    """A computed-torque law as the compiled steps run it (`bdob_gym.fastpath.free_block`,
+    `bdob_gym.fastcontact.contact_block`): the reference ``(kind, waypoints, starts, durations, cycle)``
+    (`reference_sample`), the bandwidth ``omega_n`` (rad/s), the integral of the tracking error (rad s,
+    advanced in place) and the time of the last command (s, None before the first)."""
+
+    kind: int
+    waypoints: np.ndarray
+    starts: np.ndarray
+    durations: np.ndarray
+    cycle: bool
+    omega_n: float
+    integral: np.ndarray
+    t_last: float | None
 
 
 @njit(cache=True)
@@ -105,3 +128,31 @@ def quintic_sample(waypoints, starts, durations, cycle, t, q, dq, ddq):  # pragm
         q[i] = waypoints[leg, i] + x * d
         dq[i] = (dx / T) * d
         ddq[i] = (ddx / T2) * d
+
+
+QUINTIC = 0
+BRAKE = 1
+
+
+@njit(cache=True)
+def brake_sample(q0, v0, t0, T, t, q, dq, ddq):  # pragma: no cover - compiled
+    """The braking reference `bdob_gym.reactions.tracking.Brake` at time ``t`` into q, dq, ddq:
+    ``q'_ref = v_0 (1 - 3 s^2 + 2 s^3)``, ``s = clip((t - t_0) / T, 0, 1)``, and ``q_ref`` its integral from
+    ``q_0`` (the same arithmetic as the numpy form it replaced, operation for operation)."""
+    s = min(max((t - t0) / T, 0.0), 1.0)
+    x = s - s**3.0 + 0.5 * s**4.0
+    dx = 1 - 3 * s * s + 2 * s**3.0
+    ddx = -6 * s + 6 * s * s
+    for i in range(q.shape[0]):
+        q[i] = q0[i] + v0[i] * T * x
+        dq[i] = v0[i] * dx
+        ddq[i] = v0[i] / T * ddx
+
+
+@njit(cache=True)
+def reference_sample(kind, waypoints, starts, durations, cycle, t, q, dq, ddq):  # pragma: no cover
+    """The reference of kind ``kind`` (`QUINTIC` or `BRAKE`, see the module docstring) at ``t``."""
+    if kind == BRAKE:
+        brake_sample(waypoints[0], waypoints[1], starts[0], durations[0], t, q, dq, ddq)
+    else:
+        quintic_sample(waypoints, starts, durations, cycle, t, q, dq, ddq)

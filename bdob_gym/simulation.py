@@ -222,9 +222,10 @@ class ArmSimulation:
         return self._sample
 
     def can_advance_free(self) -> bool:
-        """Whether `advance_free` applies now: fast physics, computed torque on a point-to-point task, not
-        stopped, the next sample free of sensor faults (`free_steps`), not right after a reset, no body part
-        placed."""
+        """Whether `advance_free` applies now: fast physics, a law the compiled steps can run
+        (`bdob_gym.control.Controller.tracking_law`: the computed-torque task, or a stop that tracks a
+        braking reference), the next sample free of sensor faults (`free_steps`), not right after a reset,
+        no body part placed."""
         return self.free_steps(1) == 1
 
     def free_steps(self, limit: int) -> int:
@@ -249,9 +250,7 @@ class ArmSimulation:
             self.physics == "fast"
             and self._sample is not None
             and not self.plant._fresh
-            and self.controller.mode == "computed_torque"
-            and not self.controller.stopped
-            and hasattr(self.controller.reference, "kernel_arrays")
+            and self.controller.tracking_law() is not None
             and np.isfinite(
                 self._sample.signals.q @ self._sample.signals.q
                 + self._sample.signals.dq @ self._sample.signals.dq
@@ -276,8 +275,7 @@ class ArmSimulation:
         model, data = plant.model, plant.data
         model.opt.timestep = self.control_dt
         model.opt.disableflags |= DISABLE_CONTACT
-        waypoints, starts, durations, cycle = controller.reference.kernel_arrays()
-        wn = controller.gains.omega_n
+        law = controller.tracking_law()
         neg_coulomb = -plant.coulomb
         frictionless = not np.any(neg_coulomb)
         acc_factor = 0.5 * self.control_dt / COULOMB_VELOCITY
@@ -285,7 +283,7 @@ class ArmSimulation:
         dq_m = np.array(self._sample.signals.dq, dtype=float)
         mode = 0 if sensors._drive else 1
         drift_where, drift_value = sensors.settled_drift(self.step_index + 1)
-        t_last = controller._t_last
+        t_last = law.t_last
         done = 0
         while done < steps:
             if sensors._row == NOISE_BLOCK:
@@ -311,13 +309,14 @@ class ArmSimulation:
                 acc_factor,
                 COULOMB_VELOCITY,
                 frictionless,
-                waypoints,
-                starts,
-                durations,
-                cycle,
-                wn,
+                law.kind,
+                law.waypoints,
+                law.starts,
+                law.durations,
+                law.cycle,
+                law.omega_n,
                 controller._tau_max,
-                controller._integral,
+                law.integral,
                 *nominal.args,
                 nominal.damping,
                 nominal.coulomb,
@@ -341,7 +340,7 @@ class ArmSimulation:
             )
             sensors._row += m
             done += m
-        controller._t_last = t_last
+        controller.compiled_to(t_last)
         last = row + steps - 1
         tau_cmd = out["tau_cmd"][last].copy()
         plant.tau_J[:] = tau_cmd
@@ -359,7 +358,7 @@ class ArmSimulation:
             tau_J=tau_cmd.copy(),
             tau_ext=np.zeros(self.robot.dof),
             faults=(),
-            stopped=False,
+            stopped=controller.stopped,
         )
         self._sample = Sample(signals=signals, truth=truth, terms=self.nominal.terms(q_meas, dq_meas))
         return self._sample
@@ -382,7 +381,7 @@ class ArmSimulation:
         plant, sensors, controller, nominal = self.plant, self.sensors, self.controller, self.mj_nominal
         model, data = plant.model, plant.data
         model.opt.disableflags &= ~fastcontact.DISABLE_CONTACT
-        waypoints, starts, durations, cycle = controller.reference.kernel_arrays()
+        law = controller.tracking_law()
         neg_coulomb = -plant.coulomb
         frictionless = not np.any(neg_coulomb)
         q_m = np.array(self._sample.signals.q, dtype=float)
@@ -394,7 +393,7 @@ class ArmSimulation:
         state[2] = 1.0 if plant.approach_speed is None else 0.0
         nv = model.nv
         appr, appr_jacp, appr_qvel = np.zeros(6), np.zeros((3, nv)), np.zeros(nv)
-        t_last = controller._t_last
+        t_last = law.t_last
         done = 0
         while done < steps:
             if sensors._row == NOISE_BLOCK:
@@ -426,13 +425,14 @@ class ArmSimulation:
                 kernel["timestep"],
                 self.n_substeps,
                 plant.fine_dt,
-                waypoints,
-                starts,
-                durations,
-                cycle,
-                controller.gains.omega_n,
+                law.kind,
+                law.waypoints,
+                law.starts,
+                law.durations,
+                law.cycle,
+                law.omega_n,
                 controller._tau_max,
-                controller._integral,
+                law.integral,
                 *nominal.args,
                 nominal.damping,
                 nominal.coulomb,
@@ -490,7 +490,7 @@ class ArmSimulation:
                 plant.approach_speed = float((appr[:3] - appr_jacp @ appr_qvel) @ appr[3:])
             sensors._row += m
             done += m
-        controller._t_last = t_last
+        controller.compiled_to(t_last)
         last = row + steps - 1
         tau_cmd = out["tau_cmd"][last].copy()
         plant.tau_J[:] = tau_cmd
@@ -511,7 +511,7 @@ class ArmSimulation:
             tau_J=tau_cmd.copy(),
             tau_ext=out["tau_ext"][last].copy(),
             faults=(),
-            stopped=False,
+            stopped=controller.stopped,
         )
         self._sample = Sample(signals=signals, truth=truth, terms=self.nominal.terms(q_meas, dq_meas))
         return self._sample

@@ -2,8 +2,8 @@
 compiled and stepped form, an exact-model phantom torque below 1 % of the smallest calibrated threshold
 (0.3 N m), transient impact peaks within 5 % of the reference for every body region, ROB's and BdDOB's
 detection delays within 1 ms of the reference, faulty-sensor episodes with compiled blocks between faults
-equal to stepping, compiled contact phases equal to stepping, and closed loops branched from the open
-loop equal to reruns."""
+equal to stepping, compiled contact phases and compiled stops equal to stepping, and closed loops
+branched from the open loop equal to reruns."""
 
 from __future__ import annotations
 
@@ -159,6 +159,51 @@ def test_compiled_contact_phase_equals_stepping(name, kind):
                 assert a == b or (a != a and b != b), field.name  # nan: no approach speed
 
 
+def _stopped_episode(name: str, kind: str, reaction: str, compiled: bool) -> tuple[episodes.Episode, int]:
+    """The episode of `_contact_episode` stopped 30 ms into its first contact, with ``reaction``;
+    ``compiled``: after the stop too the free and contact stretches run compiled, else step by step.
+    Also returns how many control steps after the stop ran compiled."""
+    spec = ContactSpec(onsets=(0.5, 1.6), mix={kind: 1.0}, run_into_share=0.5, hold_s=(0.2, 0.4))
+    env = StopSignalEnv(
+        name, task=_task(name), model_error="paper", sensors="realistic", contacts=spec,
+        default_steps=3000, hold_after_stop_s=np.inf, reaction=reaction,
+    )  # fmt: skip
+    touch = round(episodes.run_env(env, seed=4, plant_seed=2).contacts[0].onset / 1e-3)
+    stop = touch + 30
+    after = [0]
+    for method in ("advance_free", "advance_contact"):
+        advance = getattr(env, method)
+
+        def counted(m, out, row, advance=advance):
+            if env.sim.controller.stopped:
+                after[0] += m
+            return advance(m, out, row)
+
+        setattr(env, method, counted)
+    if not compiled:
+        env.free_steps = env.contact_steps = lambda limit: 0  # type: ignore[method-assign]
+    return episodes.run_env(env, seed=4, plant_seed=2, stop_index=stop), after[0]
+
+
+@pytest.mark.parametrize(("name", "kind", "reaction"), [
+    ("keti7", "clamp", "brake_hold"), ("panda", "push", "brake_hold"), ("keti7", "push", "cat2"),
+])  # fmt: skip
+def test_compiled_stop_equals_stepping(name, kind, reaction):
+    """After a stop the braking reactions run compiled (`Reaction.tracking_law`), free and in contact,
+    and record what stepping records, bit for bit; the closed loop ends with the last contact in both."""
+    compiled, after = _stopped_episode(name, kind, reaction, compiled=True)
+    stepped, none = _stopped_episode(name, kind, reaction, compiled=False)
+    assert none == 0 and after > 1000, after  # the rest of the contact and the free time to the next
+    assert compiled.stop_time == stepped.stop_time is not None
+    assert len(compiled.recording.t) == len(stepped.recording.t) < 3001
+    for key in ("t", "q", "dq", "tau", "tau_cmd"):
+        np.testing.assert_array_equal(getattr(compiled.recording, key), getattr(stepped.recording, key))
+    np.testing.assert_array_equal(compiled.tau_ext, stepped.tau_ext)
+    assert [(c.onset, c.end, c.peak_force) for c in compiled.contacts] == [
+        (c.onset, c.end, c.peak_force) for c in stepped.contacts
+    ]
+
+
 @pytest.mark.parametrize("name", ["keti7", "panda"])
 def test_fast_physics_phantom_below_one_percent_of_smallest_threshold(name):
     robot = robots.make(name)
@@ -183,11 +228,19 @@ def test_transient_peak_within_five_percent_of_reference(region):
 
 @pytest.mark.parametrize("name", ["keti7", "panda"])
 def test_closed_loops_equal_reruns_with_the_stop(name):
-    """Branches (one inside a contact, two from the same sample) record what reruns from t = 0 record."""
+    """Branches (one inside a contact, two from the same sample, which share one run) record what reruns
+    from t = 0 record."""
     scenario = Scenario(name, _task(name), "normal", "paper", "realistic", "transient", 2.0, 0, 0)
     touch = round(episodes.run(scenario).contacts[0].onset / 1e-3)
     stops = {"early": 400, "touching": touch + 2, "late": 1200, "late_too": 1200, "never": None}
-    branches = episodes.closed_loops(scenario, stops)
+    branching = episodes.Branching(scenario)
+    branches = branching.closed_loops(stops)
+    open_loop = episodes.run(scenario)
+    for key in ("t", "q", "dq", "tau", "tau_cmd"):  # snapshots every 50 ms leave the recording as it was
+        np.testing.assert_array_equal(
+            getattr(branching.episode.recording, key), getattr(open_loop.recording, key)
+        )
+    assert branches["late"] is branches["late_too"] and branches["never"] is branching.episode
     for label, k in stops.items():
         if k is None:
             rerun = episodes.run(scenario)

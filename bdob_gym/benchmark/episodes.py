@@ -4,6 +4,7 @@ simulate."""
 
 from __future__ import annotations
 
+import bisect
 import copy
 import dataclasses
 import math
@@ -331,9 +332,13 @@ def _continue(env, rec, k0, steps, obs, action, policy, stop_index, snapshots) -
     if snapshots is not None and k0 in snapshots and snapshots[k0] is None:
         snapshots[k0] = _snapshot(env, rec)
     while k < steps:
-        if policy is None and (stop_index is None or k < stop_index):
+        stopped = stop_index is not None and k > stop_index
+        if stopped and env.driver.active is None and not env.driver.events:
+            break  # closed loop: every contact is over, the rest of the episode cannot change its scores
+        if policy is None and (stop_index is None or k < stop_index or stopped):
+            # before the stop, or after it (an arm already stopped steps alike with action 0 or 1)
             limit = steps - k
-            if stop_index is not None:
+            if stop_index is not None and k < stop_index:
                 limit = min(limit, stop_index - k)
             for w in wanted:
                 if w > k:
@@ -366,9 +371,7 @@ def _continue(env, rec, k0, steps, obs, action, policy, stop_index, snapshots) -
             snapshots[k] = _snapshot(env, rec)
         if policy is not None:
             action = policy(obs)
-        if (policy is not None or (stop_index is not None and k > stop_index)) and (
-            env.driver.active is None and not env.driver.events
-        ):
+        if policy is not None and env.driver.active is None and not env.driver.events:
             break  # closed loop: every contact is over, the rest of the episode cannot change its scores
     return rec.episode(k + 1, env._stop_time)
 
@@ -378,25 +381,58 @@ def closed_loop(scenario: Scenario, detector: Detector, physics: str = "fast") -
     return run(scenario, DetectorPolicy(detector), physics)
 
 
+SNAPSHOT_EVERY_S = 0.05
+"""Spacing of the snapshots a `Branching` recording keeps, s: a branch runs at most this long open loop
+from its snapshot to its stop."""
+
+
+class Branching:
+    """An open-loop episode recorded once with snapshots of its state every `SNAPSHOT_EVERY_S`, from which
+    closed loops branch (`closed_loops`) without recording it again.
+
+    A branch to a stop after sample k puts the environment back in the last snapshot at or before k
+    (`_branch`) and runs from there: open loop to k, then stopped. Compiled and stepped stretches give the
+    same samples bit for bit wherever they start and end, so the branch equals a rerun from t = 0 with the
+    stop (tested)."""
+
+    def __init__(self, scenario: Scenario, physics: str = "fast") -> None:
+        if scenario.task.startswith(ROBOSUITE_PREFIX):
+            raise ValueError("closed loops branch in the bdob-gym environments only")
+        self.env = env = make_env(scenario, physics)
+        every = max(1, round(SNAPSHOT_EVERY_S / env.sim.control_dt))
+        self._snapshots: dict[int, object] = dict.fromkeys(range(0, env.default_steps, every))
+        self.episode = run_env(env, scenario.seed, scenario.plant_seed, snapshots=self._snapshots)
+
+    def closed_loops(self, stop_index: dict[str, int | None]) -> dict[str, Episode]:
+        """For each name, the episode in which the arm is stopped from the step after sample
+        ``stop_index[name]`` on (latched): a detector's closed loop, since its first alarm is the same in
+        open and closed loop. ``None``: never alarmed, the open-loop episode. Names with the same stop
+        share one branch."""
+        env, last = self.env, len(self.episode.recording.t) - 1
+        taken = sorted(k for k in self._snapshots if self._snapshots[k] is not None)
+        runs: dict[int, Episode] = {}
+        out: dict[str, Episode] = {}
+        for name, k in stop_index.items():
+            if k is None or k >= last:
+                out[name] = self.episode
+                continue
+            if k not in runs:
+                start = taken[bisect.bisect_right(taken, k) - 1]
+                rec = _branch(env, self._snapshots[start])
+                runs[k] = _continue(env, rec, start, env.default_steps, None, 0, None, k, None)
+            out[name] = runs[k]
+        return out
+
+    def close(self) -> None:
+        self.env.close()
+
+
 def closed_loops(
     scenario: Scenario, stop_index: dict[str, int | None], physics: str = "fast"
 ) -> dict[str, Episode]:
-    """For each name, the episode in which the arm is stopped from the step after sample ``stop_index[name]``
-    on (latched): a detector's closed loop, since its first alarm is the same in open and closed loop.
-    The open loop runs once; each branch puts the same environment back in its state at that sample
-    (`_branch`) and runs only its own tail. ``None``: never alarmed, the open-loop episode."""
-    if scenario.task.startswith(ROBOSUITE_PREFIX):
-        raise ValueError("closed_loops runs the bdob-gym environments only")
-    env = make_env(scenario, physics)
-    points = {k for k in stop_index.values() if k is not None}
-    snapshots: dict[int, object] = dict.fromkeys(points)
-    open_loop = run_env(env, scenario.seed, scenario.plant_seed, snapshots=snapshots)
-    out: dict[str, Episode] = {}
-    for name, k in stop_index.items():
-        if k is None or k >= len(open_loop.recording.t) - 1:
-            out[name] = open_loop
-            continue
-        rec = _branch(env, snapshots[k])
-        out[name] = _continue(env, rec, k, env.default_steps, None, 1, None, k, None)
-    env.close()
-    return out
+    """`Branching.closed_loops` of ``scenario``'s open loop, recorded for it."""
+    branching = Branching(scenario, physics)
+    try:
+        return branching.closed_loops(stop_index)
+    finally:
+        branching.close()

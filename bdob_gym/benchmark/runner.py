@@ -181,7 +181,12 @@ def score_scenario(
     loop is not rerun: its stored fields are kept where the first alarm is unchanged (`rematch`)."""
     thresholds, errors = calibration["thresholds"], calibration["errors"]
     started = time.perf_counter()
-    recorded = episodes.run(scenario)
+    branching = None
+    if _may_need_closed_loop(scenario, closed_loop):
+        branching = episodes.Branching(scenario)
+        recorded = branching.episode
+    else:
+        recorded = episodes.run(scenario)
     t_record = time.perf_counter() - started
     robot, nominal = episodes.robot_and_nominal(scenario)
     rec = recorded.recording
@@ -220,17 +225,20 @@ def score_scenario(
         }
     if collisions and first_alarm:
         started = time.perf_counter()
-        closed = (
-            _closed_loops(
-                scenario,
-                first_alarm,
-                lambda name: detectors.make(
-                    name, robot, nominal=nominal, stop=StopRule(thresholds=np.array(thresholds[name]))
-                ),
-            )
-            if _needs_closed_loop(scenario, collisions, closed_loop)
-            else dict.fromkeys(first_alarm, recorded)
-        )
+        if not _needs_closed_loop(scenario, collisions, closed_loop):
+            closed = dict.fromkeys(first_alarm, recorded)
+        elif branching is not None:
+            closed = branching.closed_loops(first_alarm)
+        else:  # robosuite tasks, which cannot branch: rerun with the detector stopping the arm
+            closed = {
+                name: episodes.closed_loop(
+                    scenario,
+                    detectors.make(
+                        name, robot, nominal=nominal, stop=StopRule(thresholds=np.array(thresholds[name]))
+                    ),
+                )
+                for name in first_alarm
+            }
         elapsed = time.perf_counter() - started
         for name, episode in closed.items():
             rows[name]["closed"] = _closed(
@@ -239,6 +247,8 @@ def score_scenario(
             if episode is recorded:
                 rows[name]["closed"]["source"] = "open loop"
             rows[name]["closed_loop_s"] = elapsed / len(closed)
+    if branching is not None:
+        branching.close()
     for row in rows.values():
         if row["status"] == "ok" and "closed" not in row:
             row["closed"] = {"stop_time": None, "collisions": []}
@@ -327,6 +337,14 @@ def _scores(row: dict) -> dict:
     return {k: v for k, v in row.items() if not k.endswith("_s") and k != "us_per_step"}
 
 
+def _may_need_closed_loop(scenario: Scenario, rule: str) -> bool:
+    """Whether `_needs_closed_loop` can hold for ``scenario`` whatever its collisions: then its open loop
+    is recorded with snapshots to branch from (`episodes.Branching`)."""
+    if scenario.task.startswith(episodes.ROBOSUITE_PREFIX) or scenario.contacts == "off":
+        return False
+    return rule == "all" or scenario.split == "test"
+
+
 def _needs_closed_loop(scenario: Scenario, collisions: list, rule: str) -> bool:
     """``rule="all"``: every episode with a collision. ``rule="quasi_static"`` (standard-v1): where it can
     change a version-1 score, test episodes with a push or a clamp (the harm metrics); elsewhere
@@ -336,16 +354,6 @@ def _needs_closed_loop(scenario: Scenario, collisions: list, rule: str) -> bool:
     if rule == "all":
         return True
     return scenario.split == "test" and any(c.kind in QUASI_STATIC for c in collisions)
-
-
-def _closed_loops(
-    scenario: Scenario, first_alarm: dict[str, int | None], make: Callable[[str], object]
-) -> dict[str, episodes.Episode]:
-    """The closed loop of every detector: branched from the open loop at its first alarm, or (robosuite
-    tasks, which cannot branch) rerun with the detector (``make(name)``) stopping the arm."""
-    if scenario.task.startswith(episodes.ROBOSUITE_PREFIX):
-        return {name: episodes.closed_loop(scenario, make(name)) for name in first_alarm}
-    return episodes.closed_loops(scenario, first_alarm)
 
 
 def _contact_row(c: episodes.Contact, thresholds: np.ndarray) -> dict:

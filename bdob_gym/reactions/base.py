@@ -19,6 +19,7 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from bdob_gym.nominal import NominalTerms
+from bdob_gym.plant_kernels import TrackingLaw
 from bdob_gym.robots.robot import Robot
 
 
@@ -119,6 +120,15 @@ class Reaction:
 
     def _torque(self, t: float, terms: NominalTerms, estimate: np.ndarray | None) -> np.ndarray:
         raise NotImplementedError
+
+    def tracking_law(self) -> TrackingLaw | None:
+        """This stop as a computed-torque law that compiled steps can run (`bdob_gym.plant_kernels.
+        TrackingLaw`), or None (the default: the reaction runs in Python, step by step). A reaction that
+        returns one must command exactly that law's torque, and take the clock back in `compiled_to`."""
+        return None
+
+    def compiled_to(self, t_last: float) -> None:
+        """After compiled steps of `tracking_law`: the time of their last command (s)."""
 
     def _usable(self, estimate: np.ndarray | None) -> np.ndarray | None:
         if estimate is None:

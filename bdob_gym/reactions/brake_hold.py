@@ -4,14 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
-from bdob_gym.nominal import NominalTerms
-from bdob_gym.reactions.base import Reaction, TaskHandover, check_positive
-from bdob_gym.reactions.tracking import Brake, Tracker, braking
+from bdob_gym.reactions.base import check_positive
+from bdob_gym.reactions.tracking import BrakeTracking
 
 
-class BrakeHold(Reaction):
+class BrakeHold(BrakeTracking):
     """A category-1-like stop that stays powered: brake under control to standstill, then hold stiffly
     (Haddadin et al., IROS 2008, strategy 1).
 
@@ -40,21 +37,5 @@ class BrakeHold(Reaction):
             check_positive("brake_hold", "stop_time_s", self.stop_time_s)
             check_positive("brake_hold", "omega_n", self.omega_n)
 
-    def take_over(self, task: TaskHandover) -> None:
-        super().take_over(task)
-        self._tracker = Tracker(
-            self.params.omega_n, task.integral, task.t_last, task.omega_n, task.zeta, task.pd_diag
-        )
-
-    def hand_back(self, task: TaskHandover) -> None:
-        self._tracker.release()
-
-    def start(self, t: float, terms: NominalTerms, estimate: np.ndarray | None = None) -> None:
-        super().start(t, terms, estimate)
-        if not hasattr(self, "_tracker"):  # used on its own, without a task controller
-            n = self.robot.dof
-            self._tracker = Tracker(self.params.omega_n, np.zeros(n), None, self.params.omega_n, 1.0, None)
-        self.reference: Brake = braking(t, terms, self.tau_max, self.params.stop_time_s)
-
-    def _torque(self, t: float, terms: NominalTerms, estimate: np.ndarray | None) -> np.ndarray:
-        return self._tracker.torque(t, terms, self.reference, self.tau_max)
+    def omega_n(self, task_omega_n: float) -> float:
+        return self.params.omega_n

@@ -4,14 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
-from bdob_gym.nominal import NominalTerms
-from bdob_gym.reactions.base import Reaction, TaskHandover, check_positive
-from bdob_gym.reactions.tracking import Brake, Tracker, braking
+from bdob_gym.reactions.base import check_positive
+from bdob_gym.reactions.tracking import BrakeTracking
 
 
-class Cat2Stop(Reaction):
+class Cat2Stop(BrakeTracking):
     """A category-2-like stop (ISO 10218-1, IEC 60204-1: a controlled stop with power left on the drives):
     decelerate along the path to standstill, then hold the position under the task's own gains.
 
@@ -41,20 +38,5 @@ class Cat2Stop(Reaction):
             if self.omega_n is not None:
                 check_positive("cat2", "omega_n", self.omega_n)
 
-    def take_over(self, task: TaskHandover) -> None:
-        super().take_over(task)
-        wn = task.omega_n if self.params.omega_n is None else self.params.omega_n
-        self._tracker = Tracker(wn, task.integral, task.t_last, task.omega_n, task.zeta, task.pd_diag)
-
-    def hand_back(self, task: TaskHandover) -> None:
-        self._tracker.release()
-
-    def start(self, t: float, terms: NominalTerms, estimate: np.ndarray | None = None) -> None:
-        super().start(t, terms, estimate)
-        if not hasattr(self, "_tracker"):
-            wn = 30.0 if self.params.omega_n is None else self.params.omega_n
-            self._tracker = Tracker(wn, np.zeros(self.robot.dof), None, wn, 1.0, None)
-        self.reference: Brake = braking(t, terms, self.tau_max, self.params.stop_time_s)
-
-    def _torque(self, t: float, terms: NominalTerms, estimate: np.ndarray | None) -> np.ndarray:
-        return self._tracker.torque(t, terms, self.reference, self.tau_max)
+    def omega_n(self, task_omega_n: float) -> float:
+        return task_omega_n if self.params.omega_n is None else self.params.omega_n

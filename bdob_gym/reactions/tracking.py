@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from bdob_gym.nominal import NominalTerms
-from bdob_gym.plant_kernels import computed_torque
+from bdob_gym.plant_kernels import BRAKE, TrackingLaw, brake_sample, computed_torque
+from bdob_gym.reactions.base import Reaction, TaskHandover
 
 
 def computed_torque_step(
@@ -53,12 +54,14 @@ class Brake:
     duration: float
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        T = self.duration
-        s = min(max((t - self.t0) / T, 0.0), 1.0)
-        q = self.q0 + self.v0 * T * (s - s**3 + 0.5 * s**4)
-        dq = self.v0 * (1 - 3 * s * s + 2 * s**3)
-        ddq = self.v0 / T * (-6 * s + 6 * s * s)
+        n = len(self.q0)
+        q, dq, ddq = np.empty(n), np.empty(n), np.empty(n)
+        brake_sample(self.q0, self.v0, self.t0, self.duration, float(t), q, dq, ddq)
         return q, dq, ddq
+
+    def kernel_reference(self) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, bool]:
+        """(kind, waypoints, starts, durations, cycle) for the compiled `reference_sample`."""
+        return BRAKE, np.array([self.q0, self.v0]), np.array([self.t0]), np.array([self.duration]), False
 
 
 def braking(t: float, terms: NominalTerms, tau_max: np.ndarray, stop_time_s: float) -> Brake:
@@ -70,7 +73,7 @@ def braking(t: float, terms: NominalTerms, tau_max: np.ndarray, stop_time_s: flo
     tau_brake = np.abs(terms.M @ (1.5 * v0 / T))
     headroom = np.maximum(tau_max - np.abs(terms.G + terms.Cdq + terms.friction), 1e-6)
     T *= max(1.0, float(np.max(tau_brake / headroom)))
-    return Brake(q0=terms.q.copy(), v0=v0, t0=t, duration=T)
+    return Brake(q0=np.array(terms.q, dtype=float), v0=np.array(v0, dtype=float), t0=float(t), duration=T)
 
 
 class Tracker:
@@ -99,3 +102,43 @@ class Tracker:
         dt_int = 0.0 if self.t_last is None else t - self.t_last
         self.t_last = t
         return computed_torque_step(q_ref, dq_ref, ddq_ref, terms, self.integral, dt_int, wn, tau_max)
+
+
+class BrakeTracking(Reaction):
+    """A stop that tracks the braking reference `Brake` with the task's law (`Tracker`) at the bandwidth
+    `omega_n` gives: the shared body of `bdob_gym.reactions.brake_hold` and `bdob_gym.reactions.cat2`.
+    Subclasses' ``Params`` have ``stop_time_s``; under computed torque the stop runs compiled
+    (`tracking_law`)."""
+
+    def omega_n(self, task_omega_n: float) -> float:
+        """The stop's bandwidth (rad/s), given the task's."""
+        raise NotImplementedError
+
+    def take_over(self, task: TaskHandover) -> None:
+        super().take_over(task)
+        wn = self.omega_n(task.omega_n)
+        self._tracker = Tracker(wn, task.integral, task.t_last, task.omega_n, task.zeta, task.pd_diag)
+
+    def hand_back(self, task: TaskHandover) -> None:
+        self._tracker.release()
+
+    def start(self, t: float, terms: NominalTerms, estimate: np.ndarray | None = None) -> None:
+        super().start(t, terms, estimate)
+        if not hasattr(self, "_tracker"):  # used on its own, without a task controller
+            wn = self.omega_n(30.0)
+            self._tracker = Tracker(wn, np.zeros(self.robot.dof), None, wn, 1.0, None)
+        self.reference: Brake = braking(t, terms, self.tau_max, self.params.stop_time_s)
+
+    def _torque(self, t: float, terms: NominalTerms, estimate: np.ndarray | None) -> np.ndarray:
+        return self._tracker.torque(t, terms, self.reference, self.tau_max)
+
+    def tracking_law(self) -> TrackingLaw | None:
+        tracker = self._tracker
+        if tracker.pd_diag is not None:
+            return None
+        return TrackingLaw(
+            *self.reference.kernel_reference(), tracker.omega_n, tracker.integral, tracker.t_last
+        )
+
+    def compiled_to(self, t_last: float) -> None:
+        self._tracker.t_last = t_last
