@@ -1,6 +1,32 @@
-"""Robot catalogue (`make`, `names`, `from_mjcf`) and the MuJoCo scene built around an arm."""
+"""Robots: the catalogue (`make`, `names`), a user's own arm (`from_mjcf`, `register`, `resolve`), the
+checks an arm must pass before it is benchmarked (`check_robot`), and the MuJoCo scene built around it.
 
-from bdob_gym.robots.catalogue import from_mjcf, make, names
+    >>> from bdob_gym import robots
+    >>> robots.make("iiwa")                       # a catalogue arm (any capitalisation)
+    >>> robots.make("path/to/arm.xml")            # your own arm, from its MJCF file
+    >>> robots.register("my_arm", "path/to/arm.xml")
+    >>> print(robots.check_robot("my_arm"))       # dynamics, actuators, limits, exact-model residual
+"""
+
+from bdob_gym.robots.catalogue import from_mjcf
+from bdob_gym.robots.check import CheckReport, CheckResult, check_robot
+from bdob_gym.robots.registry import ENTRY_POINT_GROUP, canonical_name, names, register, resolve, unregister
 from bdob_gym.robots.robot import Robot
 
-__all__ = ["Robot", "from_mjcf", "make", "names"]
+make = resolve
+"""`resolve` under the name the catalogue has always had."""
+
+__all__ = [
+    "ENTRY_POINT_GROUP",
+    "CheckReport",
+    "CheckResult",
+    "Robot",
+    "canonical_name",
+    "check_robot",
+    "from_mjcf",
+    "make",
+    "names",
+    "register",
+    "resolve",
+    "unregister",
+]

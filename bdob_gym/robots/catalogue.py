@@ -1,5 +1,5 @@
 """The robot catalogue: the paper's two arms, five commercial arms from robosuite's MJCF files, and
-`from_mjcf` for a user's own arm.
+`from_mjcf` for a user's own arm (`bdob_gym.robots.registry` finds a robot by name or path).
 
 robosuite ships arm-only MJCF files under ``robosuite/models/assets/robots/<name>/robot.xml``. They are read
 where the installed package lies, without importing robosuite (its import takes seconds), and without
@@ -17,6 +17,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 
+from bdob_gym.robots.actuators import joint_motors
 from bdob_gym.robots.robot import Robot, is_below
 
 _ASSETS = Path(__file__).parent / "assets"
@@ -46,9 +47,11 @@ def from_mjcf(
 ) -> Robot:
     """Describe a user's arm from an MJCF file.
 
-    Every hinge joint of the file must be driven by exactly one torque actuator (``<motor>``, gear 1 on the
-    joint). Torque limits come from the actuator's ``ctrlrange`` (or the joint's ``actuatorfrcrange``);
-    position limits from the joint ``range`` (unlimited joints get +-2 pi).
+    Every hinge joint of the file must be driven by exactly one torque actuator, found by its joint whatever
+    its name (a ``<motor>`` with a nonzero gear; see `bdob_gym.robots.actuators`); a file that fails is
+    refused with one ValueError line naming the joint. Torque limits come from the actuator's
+    ``ctrlrange`` (times its gear), its ``forcerange`` and the joint's ``actuatorfrcrange``, the tightest of
+    them; position limits from the joint ``range`` (unlimited joints get +-2 pi).
 
     Args:
         path: the MJCF file.
@@ -65,7 +68,10 @@ def from_mjcf(
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"from_mjcf: path {str(path)!r} is not a file")
-    model = mujoco.MjModel.from_xml_path(str(path))
+    try:
+        model = mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as exc:  # MuJoCo's XML or compile error
+        raise ValueError(f"from_mjcf: {path} does not compile: {' '.join(str(exc).split())}") from exc
     hinge = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
     if not hinge:
         raise ValueError(f"from_mjcf: {path} has no hinge joints")
@@ -74,28 +80,8 @@ def from_mjcf(
             f"from_mjcf: {path} has non-hinge joints; only fixed-base revolute arms are supported"
         )
     joint_names = tuple(model.joint(j).name for j in hinge)
-    actuators: list[str] = []
-    tau_max = np.zeros(len(hinge))
-    for i, j in enumerate(hinge):
-        found = [
-            a
-            for a in range(model.nu)
-            if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and model.actuator_trnid[a, 0] == j
-        ]
-        if len(found) != 1:
-            raise ValueError(f"from_mjcf: joint {joint_names[i]!r} needs exactly one torque actuator")
-        a = found[0]
-        if model.actuator_gainprm[a, 0] != 1 or model.actuator_gear[a, 0] != 1 or model.actuator_biastype[a]:
-            raise ValueError(f"from_mjcf: actuator {model.actuator(a).name!r} is not a plain torque motor")
-        actuators.append(model.actuator(a).name)
-        if model.actuator_ctrllimited[a]:
-            tau_max[i] = np.max(np.abs(model.actuator_ctrlrange[a]))
-        elif model.jnt_actfrclimited[j]:
-            tau_max[i] = np.max(np.abs(model.jnt_actfrcrange[j]))
-        else:
-            raise ValueError(
-                f"from_mjcf: actuator {model.actuator(a).name!r} has no torque limit (ctrlrange)"
-            )
+    motors = joint_motors(model, hinge, path)
+    tau_max = np.array([m.tau_max for m in motors])
     limited = model.jnt_limited[hinge].astype(bool)
     q_min = np.where(limited, model.jnt_range[hinge, 0], -2 * np.pi)
     q_max = np.where(limited, model.jnt_range[hinge, 1], 2 * np.pi)
@@ -121,7 +107,7 @@ def from_mjcf(
         name=name or model.names[: model.names.index(b"\0")].decode() or path.stem,
         mjcf_path=path,
         joint_names=joint_names,
-        actuator_names=tuple(actuators),
+        actuator_names=tuple(m.name for m in motors),
         flange_body=flange_body,
         home=np.asarray(home, dtype=float),
         q_min=q_min,
@@ -229,13 +215,21 @@ _BUILDERS: dict[str, Callable[[], Robot]] = {
 
 
 def names() -> list[str]:
-    """Names of the catalogue robots."""
+    """Names of the catalogue robots (`bdob_gym.robots.names` adds registered and plug-in robots)."""
     return list(_BUILDERS)
 
 
 @cache
-def make(name: str) -> Robot:
-    """The catalogue robot called ``name`` (see `names`)."""
-    if not isinstance(name, str) or name not in _BUILDERS:
-        raise ValueError(f"unknown robot name {name!r}; known robots: {', '.join(_BUILDERS)}")
+def builtin(name: str) -> Robot:
+    """The catalogue robot spelled exactly ``name`` (see `names`), built once per process."""
+    if name not in _BUILDERS:
+        raise ValueError(f"unknown catalogue robot {name!r}; catalogue robots: {', '.join(_BUILDERS)}")
     return _BUILDERS[name]()
+
+
+def make(robot: str | Path | Robot) -> Robot:
+    """The robot ``robot`` names: a catalogue name in any capitalisation, a registered name or a path to
+    an MJCF file (`bdob_gym.robots.resolve`)."""
+    from bdob_gym.robots.registry import resolve
+
+    return resolve(robot)

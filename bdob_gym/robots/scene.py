@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from bdob_gym.robots.actuators import JointMotor, in_joint_order, joint_motors
 from bdob_gym.robots.robot import Robot, is_below
 
 PAYLOAD_BODY = "bdob_payload"
@@ -93,6 +94,10 @@ def build_scene(
     departs from the continuous dynamics enough for an exact-model momentum observer to read about
     4e-4 N m of phantom torque on the paper's cycle; with RK4 it reads below 1e-6 N m (measured,
     ``tests/test_detectors.py``).
+
+    Each joint's actuator is found by its joint, whatever its name (`bdob_gym.robots.actuators`); a motor
+    with a gear, or motors out of joint order, are replaced in the scene by gear-1 motors in joint order
+    with the same torque limits, so that ``ctrl`` holds the joint torques, N m, in one slice.
     """
     if not (np.isfinite(timestep) and timestep > 0):
         raise ValueError(f"timestep must be a positive number of seconds, got {timestep!r}")
@@ -150,7 +155,11 @@ def build_scene(
         return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
 
     joints = [jid(n) for n in robot.joint_names]
-    actuators = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in robot.actuator_names]
+    motors = joint_motors(model, joints, robot.mjcf_path)
+    if not (in_joint_order(motors) and all(m.canonical for m in motors)):
+        model = _with_canonical_motors(spec, motors)
+        motors = joint_motors(model, joints, robot.mjcf_path)
+    actuators = [m.actuator_id for m in motors]
     payload_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, PAYLOAD_BODY)
     first_link = model.jnt_bodyid[joints[0]]
     slot_bodies = set()
@@ -194,3 +203,21 @@ def build_scene(
         flange_body_id=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, robot.flange_body),
         slots=tuple(slots),
     )
+
+
+def _with_canonical_motors(spec: mujoco.MjSpec, motors: tuple[JointMotor, ...]) -> mujoco.MjModel:
+    """Recompile ``spec`` with the motors replaced by gear-1 torque motors, added in joint order after the
+    other actuators, each limited to its joint's symmetric torque limit."""
+    old = [spec.actuators[m.actuator_id] for m in motors]
+    for actuator in old:
+        spec.delete(actuator)
+    for m in motors:
+        spec.add_actuator(
+            name=m.name,
+            target=m.joint,
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+            gear=[1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ctrllimited=True,
+            ctrlrange=[-m.tau_max, m.tau_max],
+        )
+    return spec.compile()
