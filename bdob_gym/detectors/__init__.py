@@ -8,12 +8,14 @@ external torque and a stop signal.
     >>> out.signal, out.threshold, out.alarm, out.fault
 
 Built-ins: ``rob``, ``dob``, ``fixed_band_dob``, ``bdob``, ``energy``, ``torque_threshold``; third-party
-detectors by ``module:Class`` or the entry-point group ``bdob_gym.detectors``.
+detectors by ``module:Class`` or the entry-point group ``bdob_gym.detectors``; `check_detector` tells a
+plug-in's author whether it keeps the interface's contract.
 """
 
 from bdob_gym.detectors.bank import DetectorBank
 from bdob_gym.detectors.base import Detector, DetectorOutput, OfflineResult, Recording, StopRule
 from bdob_gym.detectors.calibration import calibrate, peak_signal
+from bdob_gym.detectors.check import check_detector
 from bdob_gym.detectors.registry import detector_class, make, names
 
 __all__ = [
@@ -24,6 +26,7 @@ __all__ = [
     "Recording",
     "StopRule",
     "calibrate",
+    "check_detector",
     "detector_class",
     "make",
     "names",
