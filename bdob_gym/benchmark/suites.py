@@ -11,7 +11,12 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import os
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from bdob_gym.robots.registry import canonical_name
 
 CALIBRATION_SEED_OFFSET = 1_000_000
 
@@ -31,6 +36,12 @@ class Scenario:
     plant_seed: int
     split: str = "test"
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.robot, str) or not self.robot:
+            raise ValueError(f"scenario robot must be a robot name or an MJCF path, got {self.robot!r}")
+        # one spelling per robot ("IIWA" -> "iiwa"), so that keys and calibration groups match
+        object.__setattr__(self, "robot", canonical_name(self.robot))
+
     @property
     def calibration_key(self) -> str:
         """Episodes of one physical robot (same plant draw) on one task: calibrated together."""
@@ -45,6 +56,8 @@ class Scenario:
 
 
 SPLITS = ("test", "val")
+CLOSED_LOOP = ("all", "quasi_static")
+"""Values of `Suite.closed_loop`."""
 """``test``: the episodes the leaderboard reports on; ``val``: other physical robots and episode seeds, on
 which the threshold scale for each false-alarm budget is chosen (never on the test episodes)."""
 
@@ -70,7 +83,7 @@ class Suite:
         bad = {s.split for s in self.tests} - set(SPLITS)
         if bad:
             raise ValueError(f"suite {self.name!r}: unknown split(s) {sorted(bad)}; known: {SPLITS}")
-        if self.closed_loop not in ("all", "quasi_static"):
+        if self.closed_loop not in CLOSED_LOOP:
             raise ValueError(f"closed_loop must be 'all' or 'quasi_static', got {self.closed_loop!r}")
 
     @property
@@ -107,11 +120,24 @@ def stable_seed(*parts) -> int:
 
 
 def _grid(
-    robots, tasks, speeds, errors, sensors, contacts, duration, seeds, split="test", repeats=1
+    robots,
+    tasks,
+    speeds,
+    errors,
+    sensors,
+    contacts,
+    duration,
+    seeds,
+    split="test",
+    repeats=1,
+    seed_names=None,
 ) -> list[Scenario]:
     # Each scenario draws its own contacts, noise and faults (episode seed from all its fields); each
     # (robot, model error, sensors, seed) is one physical robot, calibrated on its own collision-free runs.
     # ``repeats`` > 1 gives that many episodes (other episode seeds) per physical robot and contact preset.
+    # ``seed_names``: the name that seeds a robot's episodes in place of how it is given (an MJCF path
+    # seeds by the robot's name, so that the episodes do not depend on where the file lies).
+    seed_names = seed_names or {}
     return [
         Scenario(
             r,
@@ -121,8 +147,8 @@ def _grid(
             se,
             c,
             duration,
-            stable_seed(r, t, sp, e, se, c, seed, *((rep,) if rep else ())),
-            stable_seed(r, e, se, seed),
+            stable_seed(seed_names.get(r, r), t, sp, e, se, c, seed, *((rep,) if rep else ())),
+            stable_seed(seed_names.get(r, r), e, se, seed),
             split,
         )
         for r, t, sp, e, se, c, seed, rep in itertools.product(
@@ -135,31 +161,93 @@ def _task(robot: str) -> str:
     return {"planar2": "hold", "keti7": "paper_cycle"}.get(robot, "pick_place")
 
 
+def _paper_error(robot: str) -> str:
+    """The paper's model error for an arm: its simulation case's 5 kg payload on planar2, its experiment's
+    30 % mass and inertia error (with friction and rotor inertia) on every other arm."""
+    return "paper_sim" if robot == "planar2" else "paper"
+
+
 CATALOGUE = ("planar2", "keti7", "panda", "iiwa", "ur5e", "kinova3", "jaco")
+
+SeedNames = dict[str, str] | None
+
+
+@dataclass(frozen=True)
+class Template:
+    """A suite as a recipe per robot: the named suite applies it to its catalogue robots, `for_robot` to
+    any arm.
+
+    Attributes:
+        name, version: of the named suite (a suite on another arm keeps the version).
+        robots: the named suite's robots.
+        tests: the scenarios of one robot: ``tests(robot, seed_names)`` (see `_grid`).
+        description: of the named suite.
+        per_robot: the description of the suite on one arm, with ``{robot}`` for its name.
+        calibration_episodes, calibration_s, closed_loop: as in `Suite`.
+    """
+
+    name: str
+    version: str
+    robots: tuple[str, ...]
+    tests: Callable[[str, SeedNames], list[Scenario]]
+    description: str
+    per_robot: str
+    calibration_episodes: int = 2
+    calibration_s: float = 3.0
+    closed_loop: str = "all"
+
+    def suite(
+        self,
+        robots: tuple[str, ...] | None = None,
+        seed_names: SeedNames = None,
+        name: str | None = None,
+        description: str | None = None,
+    ) -> Suite:
+        """The suite on ``robots`` (default: the named suite's)."""
+        tests: list[Scenario] = []
+        for robot in self.robots if robots is None else robots:
+            tests += self.tests(robot, seed_names)
+        return Suite(
+            name or self.name,
+            self.version,
+            description or self.description,
+            tuple(tests),
+            calibration_episodes=self.calibration_episodes,
+            calibration_s=self.calibration_s,
+            closed_loop=self.closed_loop,
+        )
+
+
+def _quick_tests(robot: str, seed_names: SeedNames = None) -> list[Scenario]:
+    common = ([robot], [_task(robot)], ["normal"], [_paper_error(robot)], ["realistic"])
+    tests = _grid(*common, ["transient", "mixed"], 4.0, [1, 2], seed_names=seed_names)
+    tests += _grid(*common, ["off"], 20.0, [1, 2], seed_names=seed_names)
+    tests += _grid(*common, ["transient", "mixed"], 4.0, [101], split="val", seed_names=seed_names)
+    tests += _grid(*common, ["off"], 20.0, [101], split="val", seed_names=seed_names)
+    return tests
+
+
+QUICK = Template(
+    "quick",
+    "2",
+    ("planar2", "keti7"),
+    _quick_tests,
+    "CI-sized: planar2 and keti7, the paper's model errors, realistic sensors, transient and mixed "
+    "contacts (4 s episodes) and collision-free motion (20 s), 2 test and 1 validation physical robots "
+    "per arm, each calibrated on 20 s of its own collision-free motion",
+    "CI-sized, on {robot}: the paper's model error, realistic sensors, transient and mixed contacts (4 s "
+    "episodes) and collision-free motion (20 s), 2 test and 1 validation physical robots, each calibrated "
+    "on 20 s of its own collision-free motion",
+    calibration_episodes=1,
+    calibration_s=20.0,
+)
 
 
 def quick() -> Suite:
     """CI-sized, with the version-1 protocol: planar2 and keti7 with the paper's model errors, realistic
     sensors; test and validation physical robots; 4 s contact episodes and a 20 s collision-free one per
     physical robot; 20 s of collision-free calibration."""
-    tests = []
-    for robot in ("planar2", "keti7"):
-        error = "paper" if robot == "keti7" else "paper_sim"
-        common = ([robot], [_task(robot)], ["normal"], [error], ["realistic"])
-        tests += _grid(*common, ["transient", "mixed"], 4.0, [1, 2])
-        tests += _grid(*common, ["off"], 20.0, [1, 2])
-        tests += _grid(*common, ["transient", "mixed"], 4.0, [101], split="val")
-        tests += _grid(*common, ["off"], 20.0, [101], split="val")
-    return Suite(
-        "quick",
-        "2",
-        "CI-sized: planar2 and keti7, the paper's model errors, realistic sensors, transient and mixed "
-        "contacts (4 s episodes) and collision-free motion (20 s), 2 test and 1 validation physical robots "
-        "per arm, each calibrated on 20 s of its own collision-free motion",
-        tuple(tests),
-        calibration_episodes=1,
-        calibration_s=20.0,
-    )
+    return QUICK.suite()
 
 
 def paper() -> Suite:
@@ -181,30 +269,48 @@ def paper() -> Suite:
     )
 
 
-def standard_v0() -> Suite:
-    tests = []
-    for robot in CATALOGUE:
-        tests += _grid(
-            [robot],
-            [_task(robot)],
-            ["normal"],
-            ["exact", "moderate", "paper"],
-            ["ideal", "realistic", "faulty"],
-            ["transient", "quasi_static", "guiding"],
-            3.0,
-            [1],
-        )
-        tests += _grid(
-            [robot], [_task(robot)], ["slow", "fast"], ["paper"], ["realistic"], ["transient"], 3.0, [1]
-        )
-    return Suite(
-        "standard-v0",
-        "0",
-        "Every catalogue robot x model error (exact, moderate, paper) x sensors "
-        "(ideal, realistic, faulty) x contacts (transient, quasi-static, guiding) at normal speed, "
-        "plus slow and fast speeds with the paper error; 3 s episodes",
-        tuple(tests),
+def _standard_v0_tests(robot: str, seed_names: SeedNames = None) -> list[Scenario]:
+    tests = _grid(
+        [robot],
+        [_task(robot)],
+        ["normal"],
+        ["exact", "moderate", "paper"],
+        ["ideal", "realistic", "faulty"],
+        ["transient", "quasi_static", "guiding"],
+        3.0,
+        [1],
+        seed_names=seed_names,
     )
+    tests += _grid(
+        [robot],
+        [_task(robot)],
+        ["slow", "fast"],
+        ["paper"],
+        ["realistic"],
+        ["transient"],
+        3.0,
+        [1],
+        seed_names=seed_names,
+    )
+    return tests
+
+
+STANDARD_V0 = Template(
+    "standard-v0",
+    "0",
+    CATALOGUE,
+    _standard_v0_tests,
+    "Every catalogue robot x model error (exact, moderate, paper) x sensors "
+    "(ideal, realistic, faulty) x contacts (transient, quasi-static, guiding) at normal speed, "
+    "plus slow and fast speeds with the paper error; 3 s episodes",
+    "{robot} x model error (exact, moderate, paper) x sensors (ideal, realistic, faulty) x contacts "
+    "(transient, quasi-static, guiding) at normal speed, plus slow and fast speeds with the paper error; "
+    "3 s episodes",
+)
+
+
+def standard_v0() -> Suite:
+    return STANDARD_V0.suite()
 
 
 V1_ERRORS = ("exact", "moderate", "paper")
@@ -212,6 +318,33 @@ V1_SENSORS = ("ideal", "realistic", "faulty")
 V1_CONTACTS = ("transient", "quasi_static", "mixed")
 V1_CALIBRATION_S = 60.0
 V1_FREE_S = 135.0
+
+
+def _standard_v1_tests(robot: str, seed_names: SeedNames = None) -> list[Scenario]:
+    common = ([robot], [_task(robot)], ["normal"], V1_ERRORS, V1_SENSORS)
+    tests = _grid(*common, V1_CONTACTS, 6.0, [1, 2, 3], seed_names=seed_names)
+    tests += _grid(*common, ["off"], V1_FREE_S, [1, 2, 3], seed_names=seed_names)
+    tests += _grid(*common, V1_CONTACTS, 6.0, [101], split="val", seed_names=seed_names)
+    tests += _grid(*common, ["off"], V1_FREE_S, [101], split="val", seed_names=seed_names)
+    return tests
+
+
+STANDARD_V1 = Template(
+    "standard-v1",
+    "1",
+    CATALOGUE,
+    _standard_v1_tests,
+    "Every catalogue robot x model error (exact, moderate, paper) x sensors (ideal, realistic, "
+    "faulty): 3 test and 1 validation physical robots each, calibrated on 60 s of their own "
+    "collision-free motion, each with 135 s of collision-free motion and 6 s episodes with transient, "
+    "quasi-static and mixed contacts",
+    "{robot} x model error (exact, moderate, paper) x sensors (ideal, realistic, faulty): 3 test and 1 "
+    "validation physical robots each, calibrated on 60 s of their own collision-free motion, each with "
+    "135 s of collision-free motion and 6 s episodes with transient, quasi-static and mixed contacts",
+    calibration_episodes=1,
+    calibration_s=V1_CALIBRATION_S,
+    closed_loop="quasi_static",
+)
 
 
 def standard_v1() -> Suite:
@@ -222,39 +355,32 @@ def standard_v1() -> Suite:
     on the same task, each with a ``V1_FREE_S`` collision-free episode (test: about an hour per robot) and
     one 6 s episode per contact preset (transient, quasi-static, mixed). Closed loop on the test episodes
     with a push or a clamp."""
-    tests = []
-    for robot in CATALOGUE:
-        common = ([robot], [_task(robot)], ["normal"], V1_ERRORS, V1_SENSORS)
-        tests += _grid(*common, V1_CONTACTS, 6.0, [1, 2, 3])
-        tests += _grid(*common, ["off"], V1_FREE_S, [1, 2, 3])
-        tests += _grid(*common, V1_CONTACTS, 6.0, [101], split="val")
-        tests += _grid(*common, ["off"], V1_FREE_S, [101], split="val")
-    return Suite(
-        "standard-v1",
-        "1",
-        "Every catalogue robot x model error (exact, moderate, paper) x sensors (ideal, realistic, "
-        "faulty): 3 test and 1 validation physical robots each, calibrated on 60 s of their own "
-        "collision-free motion, each with 135 s of collision-free motion and 6 s episodes with transient, "
-        "quasi-static and mixed contacts",
-        tuple(tests),
-        calibration_episodes=1,
-        calibration_s=V1_CALIBRATION_S,
-        closed_loop="quasi_static",
+    return STANDARD_V1.suite()
+
+
+def _smoke_tests(robot: str, seed_names: SeedNames = None) -> list[Scenario]:
+    common = ([robot], [_task(robot)], ["normal"], [_paper_error(robot)], ["realistic"], ["transient"], 2.0)
+    return _grid(*common, [1, 2], seed_names=seed_names) + _grid(
+        *common, [101], split="val", seed_names=seed_names
     )
+
+
+SMOKE = Template(
+    "smoke",
+    "2",
+    ("planar2",),
+    _smoke_tests,
+    "Test-sized: planar2 holding with the 5 kg payload, realistic sensors, transient "
+    "contacts, 2 test and 1 validation seeds of 2 s",
+    "Test-sized, on {robot}: the paper's model error, realistic sensors, transient contacts, 2 test and 1 "
+    "validation seeds of 2 s",
+    calibration_episodes=1,
+    calibration_s=2.0,
+)
 
 
 def smoke() -> Suite:
-    common = (["planar2"], ["hold"], ["normal"], ["paper_sim"], ["realistic"], ["transient"], 2.0)
-    tests = _grid(*common, [1, 2]) + _grid(*common, [101], split="val")
-    return Suite(
-        "smoke",
-        "2",
-        "Test-sized: planar2 holding with the 5 kg payload, realistic sensors, transient "
-        "contacts, 2 test and 1 validation seeds of 2 s",
-        tuple(tests),
-        calibration_episodes=1,
-        calibration_s=2.0,
-    )
+    return SMOKE.suite()
 
 
 def robosuite_v0() -> Suite:
@@ -283,15 +409,87 @@ SUITES = {
     "smoke": smoke,
     "robosuite-v0": robosuite_v0,
 }
+TEMPLATES = {t.name: t for t in (QUICK, SMOKE, STANDARD_V0, STANDARD_V1)}
+"""The suites that apply to any arm (`for_robot`); ``paper`` is the paper's two arms, ``robosuite-v0``
+robosuite's tasks."""
+SUITE_FILE_SUFFIXES = (".toml", ".json")
 
 
-def make(name: str) -> Suite:
+def _robot_spec(robot: str | os.PathLike[str]) -> tuple[str, str]:
+    """How scenarios name ``robot`` (a robot name as the catalogue or the registration spells it, or the
+    absolute path of an MJCF file) and the name that seeds its episodes (the robot's own name). The robot
+    is built once here, so that a file bdob-gym cannot drive is refused before anything runs."""
+    from bdob_gym.robots.registry import is_name, resolve
+
+    if not isinstance(robot, (str, os.PathLike)):
+        raise ValueError(
+            f"robot must be a robot name or the path of an MJCF file (register a Robot object with "
+            f"bdob_gym.robots.register), got {type(robot).__name__}"
+        )
+    loaded = resolve(robot)
+    if isinstance(robot, str) and is_name(robot):
+        return canonical_name(robot), canonical_name(robot)
+    return str(Path(robot).expanduser().resolve()), loaded.name
+
+
+def for_robot(template: str, robot: str | os.PathLike[str]) -> Suite:
+    """Suite ``template`` (a name in `TEMPLATES`) applied to one arm: a catalogue or registered robot
+    name, or the path of an MJCF file. Its name is ``"<template>@<robot>"``, its version the template's;
+    episodes are seeded by the robot's name, so that the suite is the same wherever its file lies."""
+    if template not in SUITES:
+        raise ValueError(f"unknown suite {template!r}; suites that apply to any arm: {', '.join(TEMPLATES)}")
+    if template not in TEMPLATES:
+        raise ValueError(
+            f"suite {template!r} cannot be applied to another robot; suites that can: {', '.join(TEMPLATES)}"
+        )
+    spec, label = _robot_spec(robot)
+    recipe = TEMPLATES[template]
+    return recipe.suite(
+        robots=(spec,),
+        seed_names={spec: label},
+        name=f"{recipe.name}@{label}",
+        description=recipe.per_robot.format(robot=label),
+    )
+
+
+def is_suite_file(name: str | os.PathLike[str]) -> bool:
+    """Whether ``name`` stands for a suite file (a path ending in .toml or .json), not a suite name."""
+    return isinstance(name, os.PathLike) or (
+        isinstance(name, str) and name.lower().endswith(SUITE_FILE_SUFFIXES)
+    )
+
+
+def load(path: str | os.PathLike[str]) -> Suite:
+    """The suite described by a TOML or JSON file (`bdob_gym.benchmark.suite_file`)."""
+    from bdob_gym.benchmark.suite_file import load as load_file
+
+    return load_file(path)
+
+
+def make(name: str | os.PathLike[str], robot: str | os.PathLike[str] | None = None) -> Suite:
     """The suite called ``name`` (``quick``, ``paper``, ``standard-v1``, ``standard-v0``, ``smoke``,
-    ``robosuite-v0``)."""
+    ``robosuite-v0``), or the suite file at ``name`` (.toml or .json, see `load`).
+
+    ``robot``: apply the suite to this arm instead of its own robots (`for_robot`; a robot name or the
+    path of an MJCF file)."""
+    if is_suite_file(name):
+        if robot is not None:
+            raise ValueError(f"robot: the suite file {str(name)!r} names its own robots; leave robot out")
+        return load(name)
+    if robot is not None:
+        return for_robot(name, robot)
     if name not in SUITES:
-        raise ValueError(f"unknown suite {name!r}; known suites: {', '.join(SUITES)}")
+        raise ValueError(
+            f"unknown suite {name!r}; known suites: {', '.join(SUITES)}; or the path of a suite file "
+            "(.toml or .json)"
+        )
     return SUITES[name]()
 
 
 def names() -> list[str]:
     return list(SUITES)
+
+
+def templates() -> list[str]:
+    """Names of the suites that `for_robot` applies to any arm."""
+    return list(TEMPLATES)
