@@ -97,10 +97,13 @@ def load_series(
             robot = catalogue.make(meta["robot"])
             inv_torque, inv_speed = features.scales(robot.tau_max, robot.dq_max)
             t, r = data["t"], data["residual"]
+            tau_cmd = data["tau_cmd"] if np.any(np.isfinite(data["tau_cmd"])) else None  # NaN: not logged
+            # the rows the detector accepts (a NaN in tau_cmd is a fault to it as well)
             valid = np.all(np.isfinite(r), axis=1) & ~data["detector_fault"]
+            if tau_cmd is not None:
+                valid &= np.all(np.isfinite(tau_cmd), axis=1)
             if labelled and not collision_free_only:
                 target, weight = _weights(data, t)
-            tau_cmd = data["tau_cmd"] if np.all(np.isfinite(data["tau_cmd"])) else None
             warm = round(0.06 / 1e-3)  # ROB's 3 / K_R after a restart
             for start, stop in _segments(valid):
                 if stop - start < 2:
@@ -239,7 +242,7 @@ def fit_cnn(
     *,
     val: Sequence[Path | str] = (),
     config: CnnConfig | None = None,
-    steps: int = 3000,
+    steps: int = 4000,
     batch: int = 16,
     chunk: int = 256,
     lr: float = 3e-3,
