@@ -8,13 +8,27 @@ checks an arm must pass before it is benchmarked (`check_robot`), and the MuJoCo
     >>> print(robots.check_robot("my_arm"))       # dynamics, actuators, limits, exact-model residual
 """
 
+from typing import Any
+
 from bdob_gym.robots.catalogue import from_mjcf
-from bdob_gym.robots.check import CheckReport, CheckResult, check_robot
 from bdob_gym.robots.registry import ENTRY_POINT_GROUP, canonical_name, names, register, resolve, unregister
 from bdob_gym.robots.robot import Robot
 
 make = resolve
 """`resolve` under the name the catalogue has always had."""
+
+_CHECK = ("CheckReport", "CheckResult", "check_robot")
+
+
+def __getattr__(name: str) -> Any:
+    # `bdob_gym.robots.check` is imported on first use: it is also run as a script
+    # (``python -m bdob_gym.robots.check``), which must not find it imported already
+    if name in _CHECK:
+        from bdob_gym.robots import check
+
+        return getattr(check, name)
+    raise AttributeError(f"module 'bdob_gym.robots' has no attribute {name!r}")
+
 
 __all__ = [
     "ENTRY_POINT_GROUP",
