@@ -24,7 +24,7 @@ import os
 from collections.abc import Callable
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
@@ -32,7 +32,7 @@ from bdob_gym.robots.robot import Robot
 ENTRY_POINT_GROUP = "bdob_gym.robots"
 MJCF_SUFFIXES = (".xml", ".mjcf")
 
-RobotSource = Union[str, "os.PathLike[str]", Callable[[], Robot]]
+RobotSource = str | os.PathLike | Callable[[], Robot]
 """What a name stands for: the path of an MJCF file (loaded with `bdob_gym.robots.from_mjcf` defaults) or
 a factory returning a `Robot` (for a home pose, speed limits or a flange of one's own)."""
 
