@@ -6,8 +6,13 @@ from __future__ import annotations
 import argparse
 import errno
 import json
+import logging
+import os
 import sys
+import traceback
 from pathlib import Path
+
+from bdob_gym import __version__
 
 EXAMPLES = """examples:
   bdob-gym list
@@ -21,7 +26,36 @@ EXAMPLES = """examples:
   bdob-gym train --env bdob_gym/PandaReach-v0 --algo ppo --detector bdob --out runs/rl/ppo
   bdob-gym evaluate runs/rl/ppo/model.zip --detector rob --strip strip.png
   bdob-gym demo --seed 3
+
+Add --verbose to any command for more detail and, on an error, its traceback.
 """
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Each option's default in its help (not where there is none: None, False), the examples as
+    written."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default is None or action.default is False or action.default is argparse.SUPPRESS:
+            return action.help or ""
+        return super()._get_help_string(action)
+
+
+def _headless_gl() -> None:
+    """Without a display, MuJoCo renders through EGL (set before anything imports MuJoCo, which reads
+    ``MUJOCO_GL`` once; `bdob_gym.envs.rendering.use_headless_gl` does the same later in Python)."""
+    if sys.platform.startswith("linux") and not any(
+        os.environ.get(v) for v in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")
+    ):
+        os.environ["MUJOCO_GL"] = "egl"
+
+
+def _out_folder(path: str | Path, flag: str = "--out") -> Path:
+    """``path`` as an output folder: refused in one line where it is an existing file."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{flag} {path} is a file, not a folder; give a folder name")
+    return path
 
 
 def _one_line(exc: BaseException) -> str:
@@ -53,10 +87,18 @@ def _detector_names(text: str | None) -> list[str]:
     return names
 
 
+def _print_table(folder: Path, table: list[dict]) -> None:
+    from bdob_gym.benchmark import report
+
+    print(report.compact(table))
+    print(f"\nfull tables: {folder / 'leaderboard.md'} (also .csv, .json)")
+
+
 def _bench(args) -> None:
     from bdob_gym import benchmark
     from bdob_gym.benchmark import report, runner
 
+    _out_folder(args.out)
     suite = benchmark.make(args.suite)
     names = _detector_names(args.detectors)
     if args.executor == "ray":
@@ -66,8 +108,7 @@ def _bench(args) -> None:
     else:
         raise ValueError(f"unknown executor {args.executor!r}; known: local, ray")
     benchmark.run(suite, names, args.out, executor=executor, resume=args.resume, progress=not args.quiet)
-    report.write(args.out, plots=not args.no_plots)
-    print((Path(args.out) / "leaderboard.md").read_text())
+    _print_table(Path(args.out), report.write(args.out, plots=not args.no_plots))
 
 
 def _leaderboard(args) -> None:
@@ -76,8 +117,7 @@ def _leaderboard(args) -> None:
     folder = Path(args.dir)
     if not (folder / "episodes.jsonl").is_file():
         raise FileNotFoundError(f"{folder} holds no episodes.jsonl (run bdob-gym bench --out {folder} first)")
-    report.write(folder, plots=not args.no_plots)
-    print((folder / "leaderboard.md").read_text())
+    _print_table(folder, report.write(folder, plots=not args.no_plots))
 
 
 def _score(args) -> None:
@@ -86,6 +126,8 @@ def _score(args) -> None:
     from bdob_gym import detectors, logs, robots
     from bdob_gym.detectors import StopRule, calibrate
 
+    if args.out and Path(args.out).is_dir():
+        raise ValueError(f"--out {args.out} is a folder; give a file name")
     robot = robots.make(args.robot)
     rec, contact, interaction = logs.read_log(args.log, robot.dof, max_gap_s=args.max_gap_s)
     contacts = logs.contacts_from_labels(rec.t, contact, interaction)
@@ -135,34 +177,37 @@ def _score(args) -> None:
         print(" | ".join(f"{row[h]:.4g}" if isinstance(row[h], float) else str(row[h]) for h in header))
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The ``bdob-gym`` parser: every subcommand shows its defaults and choices in ``--help`` and takes
+    ``--verbose``."""
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "-v", "--verbose", action="store_true", help="more detail; on an error, its full traceback"
+    )
+    kw = dict(formatter_class=HelpFormatter, parents=[common])
     parser = argparse.ArgumentParser(
         prog="bdob-gym",
         description="Testbed for proprioceptive human-robot collision detection under model error.",
         epilog=EXAMPLES,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=HelpFormatter,
     )
-    sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("list", help="robots, environments, detectors, suites and presets")
-    bench = sub.add_parser(
-        "bench",
-        help="score detectors on a benchmark suite",
-        epilog=EXAMPLES,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    bench.add_argument("--suite", default="quick", help="suite name (default quick; see bdob-gym list)")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub.add_parser("list", help="robots, environments, detectors, suites and presets", **kw)
+    bench = sub.add_parser("bench", help="score detectors on a benchmark suite", epilog=EXAMPLES, **kw)
+    bench.add_argument("--suite", default="quick", help="suite name (see bdob-gym list)")
     bench.add_argument("--detectors", help="comma-separated names or module:Class (default: all built-in)")
-    bench.add_argument("--out", default="runs/bench", help="output folder (default runs/bench)")
-    bench.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    bench.add_argument("--out", default="runs/bench", help="output folder")
+    bench.add_argument("--workers", type=int, default=1, help="parallel worker processes")
     bench.add_argument("--resume", action="store_true", help="continue a run in --out, skipping what is done")
-    bench.add_argument("--executor", default="local", help="local (default) or ray")
+    bench.add_argument("--executor", default="local", choices=("local", "ray"), help="where episodes run")
     bench.add_argument("--address", default=None, help="Ray cluster address (with --executor ray)")
     bench.add_argument("--no-plots", action="store_true", help="tables only")
     bench.add_argument("--quiet", action="store_true", help="no progress bars")
-    board = sub.add_parser("leaderboard", help="render tables and plots from a results folder")
+    board = sub.add_parser("leaderboard", help="render tables and plots from a results folder", **kw)
     board.add_argument("dir", help="a folder written by bdob-gym bench")
-    board.add_argument("--no-plots", action="store_true")
-    score = sub.add_parser("score", help="score detectors on your own robot's log (CSV or Parquet)")
+    board.add_argument("--no-plots", action="store_true", help="tables only")
+    score = sub.add_parser("score", help="score detectors on your own robot's log (CSV or Parquet)", **kw)
     score.add_argument(
         "--log", required=True, help="t, q1..qn, dq1..dqn, tau1..taun [, contact, interaction]"
     )
@@ -176,42 +221,73 @@ def main(argv: list[str] | None = None) -> int:
         "--max-gap-s",
         type=float,
         default=0.1,
-        help="refuse a log whose t jumps by more than this, s (default 0.1): split it there",
+        help="refuse a log whose t jumps by more than this, s: split it there",
     )
     score.add_argument("--out", help="write the results as JSON here")
-    repro = sub.add_parser("reproduce", help="reproduce the paper's cases and Table 1, beside its numbers")
-    repro.add_argument("--out", default="runs/reproduction", help="output folder (default runs/reproduction)")
+    repro = sub.add_parser(
+        "reproduce", help="reproduce the paper's cases and Table 1, beside its numbers", **kw
+    )
+    repro.add_argument("--out", default="runs/reproduction", help="output folder")
     repro.add_argument("--quick", action="store_true", help="fewer seeds and cycles (CI-sized)")
+    repro.add_argument("--quiet", action="store_true", help="no progress lines")
     from bdob_gym.rl import cli as rl_cli
 
-    rl_cli.add_parsers(sub)
-    demo = sub.add_parser("demo", help="run the paper's simulation case with one contact and print it")
-    demo.add_argument("--seed", type=int, default=0, help="seed of the plant and the contact (default 0)")
-    args = parser.parse_args(argv)
+    rl_cli.add_parsers(sub, **kw)
+    demo = sub.add_parser("demo", help="run the paper's simulation case with one contact and print it", **kw)
+    demo.add_argument("--seed", type=int, default=0, help="seed of the plant and the contact")
+    return parser
+
+
+def _logging(verbose: bool) -> None:
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("bdob-gym: %(message)s"))
+    logger = logging.getLogger("bdob_gym")
+    logger.handlers[:] = [handler]
+    logger.setLevel(logging.INFO if verbose else logging.WARNING)
+    logger.propagate = False
+
+
+def _run(args) -> int:
+    if args.command == "list":
+        _list()
+    elif args.command == "bench":
+        _bench(args)
+    elif args.command == "leaderboard":
+        _leaderboard(args)
+    elif args.command == "score":
+        _score(args)
+    elif args.command == "reproduce":
+        from bdob_gym.reproduce import reproduce
+
+        out = _out_folder(args.out)
+        reproduce(out, quick=args.quick, progress=not args.quiet)
+        print((out / "REPRODUCTION.md").read_text())
+    elif args.command in ("train", "evaluate"):
+        from bdob_gym.rl import cli as rl_cli
+
+        rl_cli.run(args)
+    elif args.command == "demo":
+        from bdob_gym.demo import main as demo_main
+
+        demo_main(seed=args.seed)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    _headless_gl()
+    _logging(args.verbose)
     try:
-        if args.command == "list":
-            _list()
-        elif args.command == "bench":
-            _bench(args)
-        elif args.command == "leaderboard":
-            _leaderboard(args)
-        elif args.command == "score":
-            _score(args)
-        elif args.command == "reproduce":
-            from bdob_gym.reproduce import reproduce
-
-            reproduce(args.out, quick=args.quick)
-            print((Path(args.out) / "REPRODUCTION.md").read_text())
-        elif args.command in ("train", "evaluate"):
-            rl_cli.run(args)
-        elif args.command == "demo":
-            from bdob_gym.demo import main as demo_main
-
-            demo_main(seed=args.seed)
+        code = _run(args)
     except (ValueError, OSError) as exc:
         # OSError: a missing or unwritable file, a full disk (ENOSPC); a bench run then resumes with --resume
+        if args.verbose:
+            traceback.print_exc()
         full = getattr(exc, "errno", None) == errno.ENOSPC
         hint = " (free space, then rerun with --resume)" if full else ""
         print(f"bdob-gym: error: {_one_line(exc)}{hint}", file=sys.stderr)
         return 2
-    return 0
+    except KeyboardInterrupt:
+        print("bdob-gym: interrupted", file=sys.stderr)
+        return 130
+    return code

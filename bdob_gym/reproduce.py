@@ -13,6 +13,8 @@ the measured reasons of every target missed, `bdob_gym.diagnosis`; the ablation 
 from __future__ import annotations
 
 import json
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -473,25 +475,49 @@ def _met(targets: list, min_collisions: int) -> dict:
     return {**{k: t[4] for k, t in zip(keys, targets, strict=True)}, "min_collisions": min_collisions}
 
 
-def reproduce(out: Path | str, quick: bool = False, ablate: bool = True) -> dict:
+class _Stages:
+    """One line on stderr as each stage of the reproduction starts, with the time the last one took."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total, self.enabled, self.done, self.started = total, enabled, 0, None
+
+    def __call__(self, what: str) -> None:
+        now = time.perf_counter()
+        if self.enabled:
+            took = f" (previous stage {now - self.started:.0f} s)" if self.started is not None else ""
+            print(f"reproduce [{self.done + 1}/{self.total}] {what}{took}", file=sys.stderr, flush=True)
+        self.done, self.started = self.done + 1, now
+
+
+def reproduce(out: Path | str, quick: bool = False, ablate: bool = True, progress: bool = False) -> dict:
     """Run the cases, the measurements behind the misses and (``ablate``) the ablation of item 5, and
-    write ``paper.json``, ``REPRODUCTION.md`` and the figures into ``out``."""
+    write ``paper.json``, ``REPRODUCTION.md`` and the figures into ``out``; ``progress`` prints a line as
+    each stage starts."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sim_seeds = list(range(1, 3 if quick else 11))
     plants = list(range(1, 3 if quick else 6))
+    stage = _Stages(8 if ablate else 6, progress)
+    stage(f"simulation case: planar2, {len(sim_seeds)} seeds")
     sim, sim_fig = simulation_case(sim_seeds)
+    stage(f"experiment case: keti7, {len(plants)} physical robots")
     exp, exp_fig = experiment_case(plants, free_cycles=2 if quick else 4, collisions_per_robot=5)
+    stage("Table 1: frequency boundary, n = 2..7")
     table = table1(20.0 if quick else 60.0)
     min_collisions = 10 if quick else 20
     targets = _targets(sim, exp, min_collisions)
+    stage("diagnosis of the simulation case")
     sim_gap = diagnosis.simulation_gap(sim_seeds)
+    stage("diagnosis of the experiment case")
     exp_gap = diagnosis.experiment_gap(plants[:1] if quick else plants[:3], cycles=1 if quick else 2)
     rows, datasets = [], []
     if ablate:
         setup = ABLATION_QUICK if quick else ABLATION_FULL
+        stage(f"ablation: recording {', '.join(ABLATION_ROBOTS)}")
         datasets = [ablation.record(robot, **setup) for robot in ABLATION_ROBOTS]
+        stage("ablation: the grid of band parameters")
         rows = ablation.run(datasets, ablation.QUICK_GRID if quick else ablation.Grid())
+    stage("figures and REPRODUCTION.md")
     result = {
         "quick": quick,
         "simulation": sim,

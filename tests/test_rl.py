@@ -166,3 +166,143 @@ def test_episode_pictures(tmp_path):
 
     assert Image.open(strip).size[0] > Image.open(strip).size[1]
     assert Image.open(gif).n_frames == len(frames)
+
+
+TINY_ARGS = [
+    "--algo", "ppo", "--timesteps", "128", "--n-envs", "2", "--vec-env", "dummy", "--detector", "none",
+    "--algo-kwargs", json.dumps(TINY_PPO), "--eval-freq", "0", "--checkpoint-freq", "64", "--quiet",
+    "--env-kwargs", json.dumps({"max_episode_steps": 40}),
+]  # fmt: skip
+
+
+def _one_error(capsys) -> str:
+    err = capsys.readouterr().err
+    assert "Traceback" not in err, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("bdob-gym: error:"), err
+    return lines[0]
+
+
+def test_unknown_or_bad_keyword_arguments_fail_before_anything_starts(tmp_path, capsys):
+    out = tmp_path / "run"
+    for flag, text, key in (
+        ("--algo-kwargs", '{"learning_rat": 0.001}', "'learning_rat'"),
+        ("--env-kwargs", '{"contact": 0.2}', "'contact'"),
+        ("--algo-kwargs", '{"seed": 3}', "'seed'"),  # set by training itself (--seed)
+    ):
+        assert main(["train", flag, text, "--out", str(out)]) == 2
+        line = _one_error(capsys)
+        assert flag in line and key in line, line
+    assert "did you mean learning_rate" in _run_error(
+        capsys, ["train", "--algo-kwargs", '{"learning_rat": 1}']
+    )
+    # a bad value fails with the environment's own message, still before any calibration
+    line = _run_error(capsys, ["train", "--env-kwargs", '{"contacts": "bogus"}', "--out", str(out)])
+    assert "--env-kwargs" in line and "bogus" in line
+    assert not out.exists()
+    with pytest.raises(ValueError, match="algo_kwargs: SAC takes no argument 'n_epochs'"):
+        train(TrainConfig(algo="sac", algo_kwargs={"n_epochs": 2}), out, progress=False)
+    assert not out.exists()
+
+
+def _run_error(capsys, argv: list[str]) -> str:
+    assert main(argv) == 2
+    return _one_error(capsys)
+
+
+def test_a_failed_run_does_not_block_its_folder_and_results_are_never_overwritten_unasked(tmp_path, capsys):
+    out = tmp_path / "run"
+    config = TrainConfig(**{**json.loads(json.dumps(TrainConfig().to_dict())), "timesteps": 128})
+    out.mkdir()
+    (out / "config.json").write_text(json.dumps(config.to_dict()))  # what a run failed while calibrating left
+    (out / "calibration.json").write_text("{}")
+    (out / "notes.txt").write_text("mine")
+    assert main(["train", *TINY_ARGS, "--out", str(out)]) == 0
+    assert "stopped before saving anything; starting it over" in capsys.readouterr().err
+    assert (out / "model.zip").is_file() and not (out / "calibration.json").exists()  # no stop: none
+    # a finished run is refused in one line naming both ways on; --overwrite starts over, --resume goes on
+    line = _run_error(capsys, ["train", *TINY_ARGS, "--out", str(out)])
+    assert "holds a finished run" in line and "--resume" in line and "--overwrite" in line
+    (out / "model.zip").unlink()
+    line = _run_error(capsys, ["train", *TINY_ARGS, "--out", str(out)])
+    assert "unfinished run (last checkpoint at 128 steps)" in line
+    assert main(["train", *TINY_ARGS, "--out", str(out), "--overwrite"]) == 0
+    assert (out / "model.zip").is_file() and (out / "notes.txt").read_text() == "mine"
+    with pytest.raises(SystemExit):
+        main(["train", *TINY_ARGS, "--out", str(out), "--overwrite", "--resume"])
+    capsys.readouterr()
+
+    # no evaluation ran (--eval-freq 0): best_model.zip, or the folder, is the last model (rl-zoo's way)
+    assert not (out / "best_model.zip").exists()
+    summary, rows, _ = rl_evaluate.evaluate_saved(out / "best_model.zip", episodes=1, seed=3)
+    assert summary["model"] == str(out / "model.zip") and len(rows) == 1
+    assert rl_evaluate.evaluate_saved(out, episodes=1, seed=3)[0] == summary
+    (out / "model.zip").unlink()
+    summary, _, _ = rl_evaluate.evaluate_saved(out / "best_model.zip", episodes=1, seed=3)
+    assert summary["model"] == str(out / "checkpoints" / "model_128_steps.zip")
+    for checkpoint in (out / "checkpoints").glob("*.zip"):
+        checkpoint.unlink()
+    with pytest.raises(FileNotFoundError, match="best_model.zip does not exist"):
+        rl_evaluate.evaluate_saved(out / "best_model.zip", episodes=1)
+    assert "using " + str(out / "model.zip") in capsys.readouterr().err  # each fallback is told
+    line = _run_error(capsys, ["evaluate", str(out / "best_model.zip")])
+    assert "does not exist" in line
+
+
+def test_evaluate_writes_valid_json_before_rendering(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "run"
+    assert main(["train", *TINY_ARGS, "--out", str(out)]) == 0
+    capsys.readouterr()
+    summary_path, rows_path = tmp_path / "s.json", tmp_path / "rows.csv"
+    argv = [
+        "evaluate", str(out / "model.zip"), "--episodes", "1", "--env-kwargs", '{"contacts": "off"}',
+        "--json", str(summary_path), "--csv", str(rows_path), "--quiet",
+    ]  # fmt: skip
+    assert main(argv) == 0
+    text = summary_path.read_text()
+
+    def no_constants(name):
+        raise AssertionError(f"{name} is not JSON")
+
+    summary = json.loads(text, parse_constant=no_constants)
+    assert summary["collisions"] == 0 and summary["collisions_stopped_share"] is None
+    assert json.loads(capsys.readouterr().out, parse_constant=no_constants) == summary
+    # rendering that fails: one line naming the backend, with the numbers already written
+    summary_path.unlink()
+
+    def broken(self, seed, every=5):
+        raise RuntimeError("no GL context")
+
+    monkeypatch.setattr(rl_evaluate.SavedPolicy, "frames", broken)
+    line = _run_error(capsys, [*argv, "--strip", str(tmp_path / "strip.png")])
+    assert "rendering failed" in line and "MUJOCO_GL" in line and str(summary_path) in line
+    assert json.loads(summary_path.read_text())["episodes"] == 1
+    line = _run_error(
+        capsys, ["evaluate", str(out / "model.zip"), "--env-kwargs", '{"contact": 0.2}', "--quiet"]
+    )
+    assert "--env-kwargs" in line and "'contact'" in line
+
+
+def test_evaluate_renders_without_a_display_and_without_mujoco_gl(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    assert main(["train", *TINY_ARGS, "--out", str(out)]) == 0
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")}
+    strip, gif, summary = tmp_path / "strip.png", tmp_path / "episode.gif", tmp_path / "s.json"
+    argv = ["evaluate", str(out / "model.zip"), "--episodes", "1", "--strip", str(strip), "--gif", str(gif)]
+    done = subprocess.run(
+        [sys.executable, "-m", "bdob_gym", *argv, "--json", str(summary)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "Traceback" not in done.stderr
+    assert "evaluate: rendering" in done.stderr  # progress lines, before and around the bar
+    from PIL import Image
+
+    assert Image.open(strip).size[0] > Image.open(strip).size[1] and Image.open(gif).n_frames >= 2
+    assert json.loads(summary.read_text())["episodes"] == 1

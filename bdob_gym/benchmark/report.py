@@ -497,3 +497,47 @@ def _clean(value):
     if isinstance(value, np.generic):
         value = value.item()
     return _nan_to_none(value)
+
+
+COMPACT_V1 = (
+    ("rank", "rank"),
+    ("detector", "detector"),
+    ("detection @10/h", "detection_rate_at_10fah"),
+    ("@1/h", "detection_rate_at_1fah"),
+    ("delay ms", "delay_ms_median_at_10fah"),
+    ("false alarms/h", "false_alarms_per_hour_at_10fah"),
+    ("safety score", "safety_score"),
+)
+COMPACT_V0 = (
+    ("rank", "rank"),
+    ("detector", "detector"),
+    ("det. rate", "detection_rate"),
+    ("false alarms/h", "false_alarms_per_hour"),
+    ("delay ms", "delay_ms_median"),
+    ("safety score v0", "safety_score_v0"),
+)
+
+
+def compact(table: list[dict]) -> str:
+    """The headline columns of the leaderboard as an aligned plain-text table that fits a terminal (the
+    full tables are ``leaderboard.md``, ``.csv`` and ``.json``)."""
+    v1 = any("detection_rate_at_10fah" in r for r in table)
+    columns = COMPACT_V1 if v1 else COMPACT_V0
+    body = []
+    for r in table:
+        cells = [_fmt(r.get(key)) for _, key in columns]
+        if v1:  # the ranking column with its interval
+            cells[2] = _cell(r, "detection_rate_at_10fah")
+        if v1 and r.get("tied_with_above"):
+            cells[0] += "="
+        body.append(cells)
+    widths = [max(len(h), *(len(row[i]) for row in body)) for i, (h, _) in enumerate(columns)]
+    lines = ["  ".join(h.ljust(w) for (h, _), w in zip(columns, widths, strict=True)).rstrip()]
+    lines.append("  ".join("-" * w for w in widths))
+    lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip() for row in body]
+    if v1:
+        lines += [
+            "detection: rate on observable collisions at 10 (and 1) false alarms per hour [95 % interval];",
+            "delay and false alarms/h: on the test robots at 10/h; =: tied with the row above",
+        ]
+    return "\n".join(lines)

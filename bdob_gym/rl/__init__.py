@@ -7,3 +7,12 @@
 
 Import the submodules explicitly: they import stable-baselines3 and torch.
 """
+
+import sys
+
+ALGORITHMS = ("ppo", "sac", "td3")  # here, light, for the command line's choices
+
+
+def say(text: str) -> None:
+    """One progress line on stderr (stdout is for results), shown before a step that takes a while."""
+    print(text, file=sys.stderr, flush=True)

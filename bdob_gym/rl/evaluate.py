@@ -3,12 +3,14 @@
 Per episode (`run_episodes`): success, steps, time to goal (s), return, stops, false stops, collisions
 (collision contacts that touched the arm), collisions stopped, collisions whose peak force stayed within
 the body region's ISO/TS 15066 limit, the largest contact force (N), and the summed cost. `summarize`
-aggregates them: shares are pooled over all collisions of all episodes (not averaged per episode)."""
+aggregates them: shares are pooled over all collisions of all episodes (not averaged per episode);
+`json_ready` writes a share without a denominator (NaN) as null."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium as gym
@@ -54,12 +56,25 @@ def run_episode(policy: Policy, env: gym.Env, seed: int) -> dict:
     }
 
 
-def run_episodes(policy: Policy, env: gym.Env, episodes: int, seed: int = 0) -> list[dict]:
+def run_episodes(
+    policy: Policy, env: gym.Env, episodes: int, seed: int = 0, progress: bool = False
+) -> list[dict]:
     """``episodes`` episodes with seeds ``seed, seed + 1, ...`` (the same seeds give the same scenes:
-    targets, contacts and noise, so policies and stops are compared on identical episodes)."""
+    targets, contacts and noise, so policies and stops are compared on identical episodes); ``progress``
+    shows a bar with the success rate so far."""
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-    return [run_episode(policy, env, seed + i) for i in range(episodes)]
+    if not progress:
+        return [run_episode(policy, env, seed + i) for i in range(episodes)]
+    from tqdm.auto import tqdm
+
+    rows = []
+    with tqdm(total=episodes, unit="episode", desc="evaluate") as bar:
+        for i in range(episodes):
+            rows.append(run_episode(policy, env, seed + i))
+            bar.set_postfix(success=f"{sum(r['success'] for r in rows) / len(rows):.2f}", refresh=False)
+            bar.update()
+    return rows
 
 
 def summarize(rows: list[dict]) -> dict:
@@ -92,34 +107,54 @@ def summarize(rows: list[dict]) -> dict:
     }
 
 
-def episode_frames(policy: Policy, env: gym.Env, seed: int, every: int = 5) -> list[np.ndarray]:
+class EpisodeFrames(list):
+    """Frames of an episode (a list of (height, width, 3) uint8 arrays) with their times, ``times_s``."""
+
+    def __init__(self, frames=(), times_s=()) -> None:
+        super().__init__(frames)
+        self.times_s = list(times_s)
+
+
+def episode_frames(policy: Policy, env: gym.Env, seed: int, every: int = 5) -> EpisodeFrames:
     """Frames of one episode (``env`` made with ``render_mode="rgb_array"``), one per ``every`` steps and
-    the last."""
+    the last, with the episode time of each (``info["time_s"]``, s)."""
     if getattr(env, "render_mode", None) != "rgb_array":
         raise ValueError("env must be made with render_mode='rgb_array'")
     obs, _ = env.reset(seed=seed)
-    frames, k = [env.render()], 0
+    frames, k = EpisodeFrames([env.render()], [0.0]), 0
     while True:
-        obs, _, terminated, truncated, _ = env.step(policy(obs))
+        obs, _, terminated, truncated, info = env.step(policy(obs))
         k += 1
         if k % every == 0 or terminated or truncated:
             frames.append(env.render())
+            frames.times_s.append(float(info.get("time_s", np.nan)))
         if terminated or truncated:
             return frames
 
 
-def save_strip(frames: list[np.ndarray], path: Path | str, panels: int = 6, title: str = "") -> Path:
-    """An image strip of ``panels`` frames spread evenly over the episode (PNG)."""
+def save_strip(
+    frames: list[np.ndarray],
+    path: Path | str,
+    panels: int = 6,
+    title: str = "",
+    times_s: list[float] | None = None,
+) -> Path:
+    """An image strip of ``panels`` frames spread evenly over the episode (PNG), each titled with its
+    time (``times_s``, or the ``times_s`` of `EpisodeFrames`; else its frame number)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    times = times_s if times_s is not None else getattr(frames, "times_s", None)
+    if times is not None and len(times) != len(frames):
+        raise ValueError(f"times_s has {len(times)} entries for {len(frames)} frames")
     picks = np.linspace(0, len(frames) - 1, min(panels, len(frames))).round().astype(int)
     fig, axes = plt.subplots(1, len(picks), figsize=(2.4 * len(picks), 2.2))
     for ax, i in zip(np.atleast_1d(axes), picks, strict=True):
         ax.imshow(frames[i])
-        ax.set_title(f"step {i}" if i < len(frames) - 1 else "end", fontsize=8)
+        label = f"t = {times[i]:.2f} s" if times is not None else f"frame {i + 1} of {len(frames)}"
+        ax.set_title(label + (" (end)" if i == len(frames) - 1 else ""), fontsize=8)
         ax.axis("off")
     if title:
         fig.suptitle(title, fontsize=9)
@@ -142,6 +177,93 @@ def save_gif(frames: list[np.ndarray], path: Path | str, fps: float = 10.0) -> P
     return path
 
 
+@dataclass
+class SavedPolicy:
+    """A saved model ready to run: its policy, and its run's environment with the chosen stop."""
+
+    model_path: Path
+    policy: Policy
+    env_id: str
+    env_kwargs: dict
+    detector: str | None
+    thresholds: list[float] | None
+    hold_s: float
+
+    def make_env(self, render_mode: str | None = None) -> gym.Env:
+        from bdob_gym.rl.train import make_env
+
+        return make_env(
+            self.env_id, self.env_kwargs, self.detector, self.thresholds, self.hold_s, render_mode=render_mode
+        )
+
+    def summary(self, rows: list[dict]) -> dict:
+        """`summarize` of ``rows``, headed by what was evaluated."""
+        return {
+            "model": str(self.model_path),
+            "env_id": self.env_id,
+            "detector": self.detector or "none",
+            "env_kwargs": self.env_kwargs,
+            **summarize(rows),
+        }
+
+    def frames(self, seed: int, every: int = 5) -> EpisodeFrames:
+        """`episode_frames` of the episode from ``seed``, rendered headless where there is no display."""
+        env = self.make_env(render_mode="rgb_array")
+        try:
+            return episode_frames(self.policy, env, seed, every=every)
+        finally:
+            env.close()
+
+
+def load_saved(
+    model_path: Path | str,
+    *,
+    detector: str | None = "trained",
+    env_kwargs: dict | None = None,
+    deterministic: bool = True,
+    progress: bool = False,
+    env_kwargs_name: str = "env_kwargs",
+) -> SavedPolicy:
+    """The model saved by `bdob_gym.rl.train.train` (a run folder or a missing ``best_model.zip`` is the
+    run's last model, `bdob_gym.rl.train.resolve_model`), on its run's environment.
+
+    ``detector``: ``"trained"`` (the run's own stop and thresholds), None / ``"none"`` (no stop), or a
+    detector name (calibrated afresh for this environment, as in training). ``env_kwargs`` override the
+    run's (checked before any calibration, in one line naming the key and ``env_kwargs_name``)."""
+    import torch
+
+    from bdob_gym.rl import say
+    from bdob_gym.rl.checks import check_env_kwargs
+    from bdob_gym.rl.train import calibration_for, load, resolve_model, thresholds_of
+
+    model_path = resolve_model(model_path)
+    model, config, folder = load(model_path)  # before any progress line: a bad file fails in one line
+    torch.set_num_threads(config.torch_threads)
+    kwargs = {**config.env_kwargs, **(env_kwargs or {})}
+    if env_kwargs:
+        check_env_kwargs(config.env_id, kwargs, env_kwargs_name)
+    if detector == "trained":
+        detector, thresholds = config.detector, thresholds_of(folder)
+    elif detector in (None, "none"):
+        detector, thresholds = None, None
+    else:
+        if progress:
+            say(
+                f"evaluate: calibrating {detector} on {config.calibration_episodes} collision-free episodes "
+                f"of {config.env_id}"
+            )
+        thresholds = calibration_for(config, detector)
+    return SavedPolicy(
+        model_path,
+        as_policy(model, deterministic),
+        config.env_id,
+        kwargs,
+        detector,
+        thresholds,
+        config.hold_s,
+    )
+
+
 def evaluate_saved(
     model_path: Path | str,
     *,
@@ -151,40 +273,33 @@ def evaluate_saved(
     env_kwargs: dict | None = None,
     deterministic: bool = True,
     frames: bool = False,
+    progress: bool = False,
 ) -> tuple[dict, list[dict], list[np.ndarray]]:
-    """Score the model saved by `bdob_gym.rl.train.train` on its run's environment.
+    """Score the model saved by `bdob_gym.rl.train.train` on its run's environment (`load_saved`; a
+    missing ``best_model.zip`` falls back to the run's last model).
 
-    ``detector``: ``"trained"`` (the run's own stop and thresholds), None / ``"none"`` (no stop), or a
-    detector name (calibrated afresh for this environment, as in training). ``env_kwargs`` override the
-    run's. Returns the summary, the per-episode rows and, if ``frames``, the frames of the first episode.
-    """
-    import torch
-
-    from bdob_gym.rl.train import calibration_for, load, make_env, thresholds_of
-
-    model, config, folder = load(model_path)
-    torch.set_num_threads(config.torch_threads)
-    kwargs = {**config.env_kwargs, **(env_kwargs or {})}
-    if detector == "trained":
-        detector, thresholds = config.detector, thresholds_of(folder)
-    elif detector in (None, "none"):
-        detector, thresholds = None, None
-    else:
-        thresholds = calibration_for(config, detector)
-    policy = as_policy(model, deterministic)
-    env = make_env(config.env_id, kwargs, detector, thresholds, config.hold_s)
-    rows = run_episodes(policy, env, episodes, seed)
-    env.close()
-    summary = {
-        "model": str(model_path),
-        "env_id": config.env_id,
-        "detector": detector or "none",
-        "env_kwargs": kwargs,
-        **summarize(rows),
-    }
-    pictures: list[np.ndarray] = []
-    if frames:
-        env = make_env(config.env_id, kwargs, detector, thresholds, config.hold_s, render_mode="rgb_array")
-        pictures = episode_frames(policy, env, seed)
+    Returns the summary, the per-episode rows and, if ``frames``, the frames of the first episode.
+    ``progress`` prints a line before a calibration and a bar over the episodes."""
+    saved = load_saved(
+        model_path, detector=detector, env_kwargs=env_kwargs, deterministic=deterministic, progress=progress
+    )
+    env = saved.make_env()
+    try:
+        rows = run_episodes(saved.policy, env, episodes, seed, progress=progress)
+    finally:
         env.close()
-    return summary, rows, pictures
+    pictures = saved.frames(seed) if frames else []
+    return saved.summary(rows), rows, pictures
+
+
+def json_ready(value):
+    """``value`` with every NaN or infinity as None (JSON has no NaN), recursively."""
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

@@ -10,13 +10,20 @@ A run folder holds everything needed to resume, evaluate and audit it::
     eval.csv           one row per evaluation: success rate, stops, false stops, collisions stopped, ...
     best_model.zip     the evaluated model with the highest success rate
     model.zip          the final model
+
+A folder whose run holds something worth keeping (a model, a checkpoint or an evaluation) is never
+overwritten unasked: ``resume=True`` continues it, ``overwrite=True`` starts over. A folder whose earlier
+run stopped before any of them (it failed while calibrating or starting its environments) is started over
+without asking: there is nothing in it to lose.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
+import shutil
 from dataclasses import asdict, dataclass, field, fields
 from functools import partial
 from pathlib import Path
@@ -26,8 +33,12 @@ import gymnasium as gym
 
 import bdob_gym  # noqa: F401  (registers the environments, also in subprocesses)
 from bdob_gym.envs.safety import SafetyStop, calibrate_stop, detector_with_thresholds
+from bdob_gym.rl import ALGORITHMS
 
-ALGORITHMS = ("ppo", "sac", "td3")
+log = logging.getLogger(__name__)
+# what a run writes into its folder (`train` removes only these when it starts over)
+RUN_FILES = ("config.json", "calibration.json", "eval.csv", "best_model.zip", "model.zip")
+RUN_FOLDERS = ("checkpoints", "logs", "monitor")
 # Per-algorithm defaults for the reach tasks (dense reward, 4 s episodes at 50 Hz): a shorter horizon than
 # SB3's default gamma 0.99 suits episodes of at most 200 steps.
 DEFAULT_HYPERPARAMETERS: dict[str, dict[str, Any]] = {
@@ -229,41 +240,126 @@ def latest_checkpoint(out: Path) -> Path | None:
     return found[-1] if found else None
 
 
+def holds_results(out: Path) -> bool:
+    """Whether the run folder ``out`` holds something worth keeping: a model, a checkpoint or an
+    evaluation."""
+    return any((out / name).is_file() for name in ("model.zip", "best_model.zip", "eval.csv")) or (
+        latest_checkpoint(out) is not None
+    )
+
+
+def clear_run(out: Path, keep_calibration: bool = False) -> None:
+    """Remove what a run wrote into ``out`` (`RUN_FILES`, `RUN_FOLDERS`; nothing else in the folder)."""
+    for name in RUN_FILES:
+        if not (keep_calibration and name == "calibration.json"):
+            (out / name).unlink(missing_ok=True)
+    for name in RUN_FOLDERS:
+        if (out / name).is_dir():
+            shutil.rmtree(out / name)
+
+
+def _same_run(a: TrainConfig, b: TrainConfig) -> bool:
+    """The same run but for its length (``timesteps`` may grow on resume)."""
+    return {**a.to_dict(), "timesteps": 0} == {**b.to_dict(), "timesteps": 0}
+
+
+def prepare_folder(config: TrainConfig, out: Path, resume: bool = False, overwrite: bool = False) -> None:
+    """Make ``out`` ready for ``config``: keep it for ``resume``, clear it for ``overwrite``, start over
+    in a folder whose earlier run left nothing worth keeping, and refuse a folder that holds results."""
+    if resume and overwrite:
+        raise ValueError("resume (--resume) and overwrite (--overwrite) exclude each other")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"the run folder {out} is a file, not a folder")
+    config_path = out / "config.json"
+    if not config_path.is_file():
+        return
+    try:
+        saved = TrainConfig.from_dict(json.loads(config_path.read_text()))
+    except (ValueError, TypeError) as exc:
+        if not overwrite:
+            raise ValueError(
+                f"{config_path} is not a readable run configuration ({exc}); pass overwrite=True "
+                "(--overwrite) to start over"
+            ) from None
+        saved = None
+    if overwrite:
+        clear_run(out, keep_calibration=saved is not None and _same_run(saved, config))
+        return
+    if resume:
+        if not _same_run(saved, config):
+            raise ValueError(f"{config_path} differs from the given configuration; resume needs the same one")
+        return
+    if holds_results(out):
+        checkpoint = latest_checkpoint(out)
+        what = (
+            "a finished run"
+            if (out / "model.zip").is_file()
+            else f"an unfinished run (last checkpoint at {checkpoint.stem.split('_')[-2]} steps)"
+            if checkpoint is not None
+            else "an unfinished run (with evaluations)"
+        )
+        raise FileExistsError(
+            f"{out} holds {what}: pass resume=True (--resume) to continue it, overwrite=True (--overwrite) "
+            "to start over, or another folder"
+        )
+    # an earlier run stopped before its first checkpoint or evaluation (e.g. it failed while calibrating
+    # or starting its environments): nothing to keep, so a retry just works
+    log.warning("%s holds a run that stopped before saving anything; starting it over", out)
+    clear_run(out, keep_calibration=_same_run(saved, config))
+
+
 def train(
-    config: TrainConfig, out: Path | str, *, resume: bool = False, progress: bool = True, verbose: int = 0
+    config: TrainConfig,
+    out: Path | str,
+    *,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: bool = True,
+    verbose: int = 0,
 ):
     """Train ``config`` into the run folder ``out``; return the trained model.
 
     ``resume=True`` continues from the latest checkpoint in ``out`` (with its replay buffer for
     off-policy algorithms) up to ``config.timesteps``; the environments are seeded afresh, so a resumed
-    run is not bit-identical to an uninterrupted one. Without ``resume`` an existing run folder is an
-    error, so that no result is overwritten."""
+    run is not bit-identical to an uninterrupted one. A folder holding a finished or checkpointed run is
+    an error without ``resume``, so that no result is overwritten; ``overwrite=True`` clears it first
+    (`prepare_folder`). ``progress`` prints a line before each slow step (calibration, starting the
+    environments) and a bar over the agent steps."""
+    from bdob_gym.rl.checks import check_algo_kwargs, check_env_kwargs
+
+    out = Path(out)
+    # before anything starts: a wrong key fails here, not after the calibration
+    check_algo_kwargs(config.algo, config.algo_kwargs)
+    check_env_kwargs(config.env_id, config.env_kwargs)
+    prepare_folder(config, out, resume=resume, overwrite=overwrite)
+
     import torch
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    from bdob_gym.rl import say
     from bdob_gym.rl.callbacks import ProgressBar, SafetyEvaluation
 
     torch.set_num_threads(config.torch_threads)
-    out = Path(out)
     config_path = out / "config.json"
-    if config_path.is_file():
-        saved = TrainConfig.from_dict(json.loads(config_path.read_text()))
-        if not resume:
-            raise FileExistsError(f"{out} already holds a run; pass resume=True (--resume) or another folder")
-        if {**saved.to_dict(), "timesteps": 0} != {**config.to_dict(), "timesteps": 0}:
-            raise ValueError(f"{config_path} differs from the given configuration; resume needs the same one")
     checkpoint = latest_checkpoint(out) if resume else None
     if checkpoint is not None:
         check_model_file(checkpoint)
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(config_path, json.dumps(config.to_dict(), indent=1))
+    if progress and config.detector is not None and not (out / "calibration.json").is_file():
+        say(
+            f"train: calibrating the {config.detector} stop on {config.calibration_episodes} collision-free "
+            f"episodes of {config.env_id}"
+        )
     calib = calibration(config, out)
     thresholds = calib["thresholds"] if calib else None
 
     vec_cls = SubprocVecEnv if config.vec_env == "subproc" and config.n_envs > 1 else DummyVecEnv
+    if progress:
+        say(f"train: starting {config.n_envs} environment(s) ({vec_cls.__name__}) and {config.algo.upper()}")
     vec_env = make_vec_env(
         env_factory(config, thresholds),
         n_envs=config.n_envs,
@@ -316,9 +412,28 @@ def train(
     return model
 
 
+def resolve_model(model_path: Path | str) -> Path:
+    """The model file ``model_path`` names. A run folder names its best model; a run's
+    ``best_model.zip`` that was never written (no evaluation ran: a short run, or ``eval_freq=0``) falls
+    back to the run's last model, ``model.zip``, else its latest checkpoint, as rl-zoo's ``enjoy`` falls
+    back to the last model; the fallback is logged."""
+    path = Path(model_path)
+    if path.is_dir():
+        path = path / "best_model.zip"
+    if path.is_file() or path.name != "best_model.zip":
+        return path
+    for candidate in (path.parent / "model.zip", latest_checkpoint(path.parent)):
+        if candidate is not None and candidate.is_file():
+            log.warning("%s does not exist (no evaluation ran in this run); using %s", path, candidate)
+            return candidate
+    return path
+
+
 def load(model_path: Path | str):
-    """A saved model and the `TrainConfig` of its run folder (``config.json`` beside it or one up)."""
-    model_path = Path(model_path)
+    """A saved model and the `TrainConfig` of its run folder (``config.json`` beside it or one up).
+    ``model_path`` goes through `resolve_model` (a run folder, or a missing best model, is the last
+    model)."""
+    model_path = resolve_model(model_path)
     if not model_path.is_file():
         raise FileNotFoundError(f"model {model_path} does not exist")
     check_model_file(model_path)
