@@ -228,6 +228,23 @@ def markdown(rows: list[dict], datasets: list[Dataset]) -> list[str]:
     return lines
 
 
+def _plotted(value: float | None) -> float:
+    """``value`` to 4 significant digits (NaN for None): points equal up to float noise plot equal."""
+    if value is None or not np.isfinite(value):
+        return np.nan
+    return float(f"{value:.4g}")
+
+
+def _readable_range(ax) -> None:
+    """Widen a y range so narrow that its tick labels would all read the same (e.g. every delay 5 ms
+    but for float noise): to +-5 % around its middle, at least +-0.05."""
+    low, high = ax.get_ylim()
+    middle = 0.5 * (low + high)
+    if high - low < 1e-3 * max(abs(middle), 1.0):
+        half = max(0.05 * abs(middle), 0.05)
+        ax.set_ylim(middle - half, middle + half)
+
+
 def plots(out: Path, rows: list[dict]) -> list[Path]:
     """``ablation_sweeps.png`` and ``ablation_tradeoff.png`` in ``out``; returns their paths."""
     import matplotlib
@@ -251,12 +268,23 @@ def plots(out: Path, rows: list[dict]) -> list[Path]:
             for c, robot in enumerate(robots):
                 mine = [r for r in rows if r["robot"] == robot and r["group"] == group]
                 xs = [r["value"] for r in mine]
-                ys = [np.nan if r[metric] is None else round(r[metric], 6) for r in mine]
-                ax.plot(xs, ys, "o-", ms=3, color=f"C{c}", label=robot)
+                ys = [_plotted(r[metric]) for r in mine]
+                # the second robot dashed with open squares: where both lie on one line, both show
+                ax.plot(
+                    xs,
+                    ys,
+                    marker="os"[c % 2],
+                    ls="-" if c % 2 == 0 else "--",
+                    ms=3 if c % 2 == 0 else 5,
+                    mfc=None if c % 2 == 0 else "none",
+                    color=f"C{c}",
+                    zorder=2 + c,
+                    label=robot,
+                )
                 for r in mine:
                     if r["paper"]:
-                        y = np.nan if r[metric] is None else r[metric]
-                        ax.plot(r["value"], y, "*", ms=11, color=f"C{c}", mec="k")
+                        ax.plot(r["value"], _plotted(r[metric]), "*", ms=11, color=f"C{c}", mec="k")
+            _readable_range(ax)
             if group in ("U", "K_noise"):
                 ax.set_xscale("log")
                 ax.set_xticks(sorted({r["value"] for r in rows if r["group"] == group}))

@@ -365,46 +365,81 @@ def _figures(out: Path, sim_fig, exp_fig, table) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
+    onset_style = dict(color="r", lw=0.8)
+    threshold_style = dict(color="k", ls=":", lw=0.9)
     t, rob, bdob, c = sim_fig
-    fig, axes = plt.subplots(2, 2, figsize=(9, 5), sharex=True)
+    fig, axes = plt.subplots(2, 2, figsize=(9, 5.4), sharex=True)
     for j in range(2):
         axes[0, j].plot(t, rob[:, j], lw=0.8)
         axes[0, j].set_title(f"ROB, joint {j + 1}")
         axes[1, j].plot(t, bdob[:, j], lw=0.8, color="C1")
-        axes[1, j].axhline(PAPER_SIM_THRESHOLDS[j], color="k", ls=":", lw=0.8)
-        axes[1, j].axhline(-PAPER_SIM_THRESHOLDS[j], color="k", ls=":", lw=0.8)
+        axes[1, j].axhline(PAPER_SIM_THRESHOLDS[j], **threshold_style)
+        axes[1, j].axhline(-PAPER_SIM_THRESHOLDS[j], **threshold_style)
         axes[1, j].set_title(f"BdDOB, joint {j + 1} (threshold {PAPER_SIM_THRESHOLDS[j]} N m)")
         for ax in axes[:, j]:
-            ax.axvline(c.onset, color="r", lw=0.6)
+            ax.axvline(c.onset, **onset_style)
             ax.set_ylabel("N m")
         axes[1, j].set_xlabel("time (s)")
     fig.suptitle("Simulation case (paper Fig. 2): planar2, 5 kg unmodelled payload, contact on link 1")
-    fig.tight_layout()
+    fig.legend(
+        [
+            Line2D([], [], color="C0", lw=0.8),
+            Line2D([], [], color="C1", lw=0.8),
+            Line2D([], [], **threshold_style),
+            Line2D([], [], **onset_style),
+        ],
+        ["ROB residual", "BdDOB estimate", "BdDOB threshold, ±", f"contact onset ({c.onset:.3f} s)"],
+        loc="upper center",
+        ncol=4,
+        fontsize=8,
+        frameon=False,
+        bbox_to_anchor=(0.5, 0.95),
+    )
+    fig.tight_layout(rect=(0, 0, 1, 0.92))
     fig.savefig(out / "fig2_simulation.png", dpi=110)
     plt.close(fig)
     if exp_fig is not None:
         t, tau, rob, bdob, th, c = exp_fig
         j = int(np.argmax(np.abs(bdob[(t >= c.onset) & (t < c.onset + 0.05)]).max(axis=0)))
-        fig, axes = plt.subplots(4, 1, figsize=(8, 8))
+        fig, axes = plt.subplots(4, 1, figsize=(8, 8.4))
         for ax, y, title in zip(
             axes[:3], (tau[:, j], rob[:, j], bdob[:, j]), ("torque sensor", "ROB", "BdDOB"), strict=True
         ):
             ax.plot(t, y, lw=0.7)
-            ax.axvline(c.onset, color="r", lw=0.6)
+            ax.axvline(c.onset, **onset_style)
             ax.set_ylabel(f"{title} (N m)")
-        axes[2].axhline(th[j], color="k", ls=":", lw=0.8)
-        axes[2].axhline(-th[j], color="k", ls=":", lw=0.8)
+        axes[2].axhline(th[j], **threshold_style)
+        axes[2].axhline(-th[j], **threshold_style)
+        fig.legend(
+            [
+                Line2D([], [], color="C0", lw=0.7),
+                Line2D([], [], **threshold_style),
+                Line2D([], [], **onset_style),
+            ],
+            [
+                f"joint {j + 1} signal",
+                f"BdDOB threshold, ±{th[j]:.2f} N m (calibrated)",
+                f"contact onset ({c.onset:.3f} s)",
+            ],
+            loc="upper center",
+            ncol=3,
+            fontsize=8,
+            frameon=False,
+            bbox_to_anchor=(0.5, 0.955),
+        )
         zoom = (t > c.onset - 0.03) & (t < c.onset + 0.05)
         axes[3].plot(t[zoom], bdob[zoom, j], color="C1", label="BdDOB")
         axes[3].plot(t[zoom], rob[zoom, j] - rob[zoom, j][0], color="C0", label="ROB (shifted)")
-        axes[3].axhline(th[j], color="k", ls=":", lw=0.8)
-        axes[3].axhline(-th[j], color="k", ls=":", lw=0.8)
-        axes[3].axvline(c.onset, color="r", lw=0.6, label="contact onset")
+        axes[3].axhline(th[j], **threshold_style, label="threshold, ±")
+        axes[3].axhline(-th[j], **threshold_style)
+        axes[3].axvline(c.onset, **onset_style, label="contact onset")
         axes[3].legend(fontsize=7)
         axes[3].set_xlabel("time (s)")
+        axes[3].set_title("zoom on the onset", fontsize=9)
         fig.suptitle(f"Experiment case (paper Fig. 5): keti7, joint {j + 1}, {c.region} contact on {c.link}")
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, 0, 1, 0.94))
         fig.savefig(out / "fig5_experiment.png", dpi=110)
         plt.close(fig)
     fig, ax = plt.subplots(figsize=(5, 3.5))

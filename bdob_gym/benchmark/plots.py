@@ -28,20 +28,43 @@ def _save(fig, path: Path) -> None:
     tmp.replace(path)
 
 
+# One look per detector, in table order, so that curves lying on one another stay apart: later ones are
+# drawn thinner, dashed and on top, with open markers of another shape.
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+LINESTYLES = ("-", "--", "-.", ":", (0, (6, 2, 1, 2, 1, 2)), (0, (1, 1)), (0, (8, 3)), (0, (3, 1, 3, 4)))
+
+
+def styles(names: list[str]) -> dict[str, dict]:
+    """Matplotlib keyword arguments (colour, marker, line style and width, z-order) of each detector."""
+    out = {}
+    for i, name in enumerate(names):
+        out[name] = dict(
+            color=f"C{i % 10}",
+            marker=MARKERS[i % len(MARKERS)],
+            ls=LINESTYLES[i % len(LINESTYLES)],
+            lw=max(2.4 - 0.35 * i, 0.8),
+            ms=max(7.0 - 0.6 * i, 3.5),
+            mfc="none",
+            zorder=2 + i,
+        )
+    return out
+
+
 def roc(out: Path, table: list[dict]) -> None:
-    fig, ax = plt.subplots(figsize=(5, 4))
+    look = styles([row["detector"] for row in table])
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
     for row in table:
         points = sorted((p["false_positive_rate"], p["detection_rate"]) for p in row["roc"])
         xs, ys = zip(*[(0.0, 0.0), *points, (1.0, 1.0)], strict=True)
-        ax.plot(xs, ys, marker="o", ms=3, label=f"{row['detector']} (AUC {row['roc_auc']:.2f})")
+        ax.plot(xs, ys, label=f"{row['detector']} (AUC {row['roc_auc']:.2f})", **look[row["detector"]])
     ax.set(
         xlabel="false-positive rate (1 s collision-free windows)",
         ylabel="detection rate",
         title="ROC over threshold scale 0.5x-4x",
-        xlim=(0, 1),
-        ylim=(0, 1.02),
+        xlim=(-0.02, 1.02),
+        ylim=(-0.02, 1.04),
     )
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="lower right")
     _save(fig, out / "roc.png")
 
 
@@ -67,19 +90,35 @@ def delays(out: Path, rows: list[dict], table: list[dict]) -> None:
 
 
 def false_alarms_vs_delay(out: Path, table: list[dict]) -> None:
-    fig, ax = plt.subplots(figsize=(5, 4))
+    """One marker per detector, named in the legend (labels beside the points overprint where detectors
+    share a delay and a false-alarm rate)."""
+    look = styles([row["detector"] for row in table])
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
     for row in table:
         x, y = row["delay_ms_median"], row["false_alarms_per_hour"]
         if x is None or y is None or not (math.isfinite(x) and math.isfinite(y)):
             continue
-        ax.scatter(x, y + 1e-3)
-        ax.annotate(row["detector"], (x, y + 1e-3), fontsize=8)
+        style = look[row["detector"]]
+        ax.plot(
+            [x],
+            [y],
+            ls="none",
+            marker=style["marker"],
+            ms=8,
+            mew=1.6,
+            mfc="none",
+            color=style["color"],
+            zorder=style["zorder"],
+            label=f"{row['detector']} ({x:.3g} ms, {y:.3g}/h)",
+        )
     ax.set(
         xlabel="median delay (ms)",
         ylabel="false alarms per hour",
-        yscale="symlog",
         title="False alarms against delay",
     )
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_ylim(bottom=-0.3)
+    ax.legend(fontsize=7, loc="best")
     _save(fig, out / "false_alarms_vs_delay.png")
 
 
