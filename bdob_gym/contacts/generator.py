@@ -243,6 +243,12 @@ class ContactEvent:
     def is_collision(self) -> bool:
         return self.kind in COLLISION_KINDS
 
+    @property
+    def force_limit(self) -> float:
+        """The ISO/TS 15066 force limit of this contact, N: the region's transient limit for a transient
+        contact, its quasi-static limit otherwise (`bdob_gym.contacts.body_model.BodyRegion.limit`)."""
+        return REGIONS[self.region].limit(transient=self.kind == "transient")
+
 
 PRESETS: dict[str, ContactSpec] = {
     "off": ContactSpec(rate_per_s=0.0),

@@ -12,7 +12,8 @@ import numpy as np
 from gymnasium import spaces
 
 from bdob_gym import contacts as contacts_mod
-from bdob_gym.contacts import REGIONS, ContactDriver, ContactSpec
+from bdob_gym.contacts import ContactDriver, ContactSpec
+from bdob_gym.envs.ledger import SafetyLedger
 from bdob_gym.envs.rendering import ArmRenderer, check_render_mode
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
@@ -87,7 +88,10 @@ class ReachEnv(gym.Env):
     ## Costs (``info``)
     ``cost`` = ``cost_force_excess`` (peak contact force above the region's ISO/TS 15066 limit, relative,
     summed over control steps) + ``cost_false_stop`` (stops that began with no collision in contact within
-    ``false_stop_window_s``).
+    ``false_stop_window_s``); ``cost_interaction_stop`` (stops during a guiding contact, not in ``cost``);
+    with the labels of the stop-signal environment (``contact``, ``collision``, ``contact_kind``,
+    ``force_limit``, ...). One ledger keeps them in every environment family
+    (`bdob_gym.envs.ledger.SafetyLedger`).
 
     ## Episode statistics (``info``, running totals of the episode)
     ``stops``, ``false_stops``; ``collisions`` (collision contacts that touched the arm),
@@ -153,6 +157,7 @@ class ReachEnv(gym.Env):
         self.render_mode = render_mode
         self.sim = ArmSimulation(self.robot, model_error=model_error, sensors=sensors, integrator=integrator)
         self.driver = ContactDriver(self.sim.plant)
+        self.ledger = SafetyLedger(self.driver, self.false_stop_window_s)
         # acceleration limits of the velocity interface: full speed within ramp_time_s, and at most the
         # acceleration a share of the drive's torque limit gives the joint's own inertia (armature included)
         home = self.sim.nominal.terms(self.robot.home, np.zeros(self.robot.dof))
@@ -167,7 +172,7 @@ class ReachEnv(gym.Env):
         n = self.robot.dof
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(2 * n + 9,), dtype=np.float32)
-        self.stop_monitor = None  # callable(Signals) -> bool with reset(Signals), set by SafetyStop
+        self.stop_monitor = None  # callable(Signals) -> bool with reset(Signals): `set_stop_monitor`
         self.hold_s = 0.5
         self.target = np.zeros(3)
         self._flange = self.sim.scene.flange_body_id
@@ -198,14 +203,19 @@ class ReachEnv(gym.Env):
         )
         self.driver.start(self.contact_spec.schedule(contact_rng, horizon, self.driver.links))
         self._stop_until = -math.inf
-        self._last_collision_t = -math.inf
-        self.stops = self.false_stops = 0
-        self._stopped_contacts: list = []
-        self._force_max = 0.0
+        self.ledger.reset()
         self._alarm = False
         if self.stop_monitor is not None:
             self.stop_monitor.reset(self._sample.signals)
-        return self._observation(), self._info(0.0, 0.0, 0.0, False)
+        return self._observation(), self._info(False)
+
+    def set_stop_monitor(self, monitor, hold_s: float = 0.5) -> None:
+        """Run ``monitor`` (``monitor(signals) -> alarm``, with ``reset(signals)``; e.g. a
+        `bdob_gym.envs.safety.DetectorMonitor`) on every control step; its alarm starts the stop reaction,
+        which overrides the policy for ``hold_s`` seconds. None: no monitor."""
+        if not (isinstance(hold_s, (int, float)) and math.isfinite(hold_s) and hold_s > 0):
+            raise ValueError(f"hold_s must be a positive number of seconds, got {hold_s!r}")
+        self.stop_monitor, self.hold_s = monitor, float(hold_s)
 
     def step(self, action):
         action = np.asarray(action, dtype=float)
@@ -213,15 +223,16 @@ class ReachEnv(gym.Env):
         if action.shape != self.action_space.shape or not np.all(np.isfinite(action)):
             raise ValueError(f"action must be finite with shape {self.action_space.shape}, got {action!r}")
         velocity = np.clip(action, -1.0, 1.0) * self.action_scale * self.robot.dq_max
-        sim, plant, driver = self.sim, self.sim.plant, self.driver
-        excess_total, false_stop, peak = 0.0, 0.0, 0.0
+        sim, plant, driver, ledger = self.sim, self.sim.plant, self.driver, self.ledger
         overridden = False
         for _ in range(self.action_repeat):
             t = self._sample.signals.t
             stopping = t < self._stop_until
             if not stopping and sim.controller.stopped:  # the hold is over: hand control back
                 self.reference = VelocityReference(
-                    np.clip(self._sample.signals.q, *self._soft_limits), *self._soft_limits, self.accel_max,
+                    np.clip(self._sample.signals.q, *self._soft_limits),
+                    *self._soft_limits,
+                    self.accel_max,
                     t_last=t,
                 )
                 sim.controller.resume(self.reference)
@@ -235,81 +246,34 @@ class ReachEnv(gym.Env):
             alarm, self._alarm = self._alarm and not stopping, False
             if alarm:
                 self._stop_until = t + self.hold_s
-                self.stops += 1
-                stopped = self._collision_in_contact(t)
-                if stopped is None:
-                    false_stop += 1.0
-                    self.false_stops += 1
-                elif all(stopped is not c for c in self._stopped_contacts):
-                    self._stopped_contacts.append(stopped)
+                ledger.stop(t, touching=plant.peak_contact_force > 0)
             self._sample = sim.step(stop=alarm or stopping)
             if self.stop_monitor is not None:
                 self._alarm = self.stop_monitor(self._sample.signals)
             driver.after_step(self._sample.signals.t)
-            contact = driver.active
-            force = plant.peak_contact_force
-            if force > 0 and contact is not None:
-                if contact.event.is_collision:
-                    self._last_collision_t = self._sample.signals.t
-                limit = REGIONS[contact.event.region].limit(transient=contact.event.kind == "transient")
-                excess_total += max(0.0, force - limit) / limit
-                peak = max(peak, force)
-        self._force_max = max(self._force_max, peak)
+            ledger.observe(self._sample.signals.t, plant.peak_contact_force, driver.active)
+            ledger.end_control_step()
         distance = float(np.linalg.norm(self.target - self._flange_position()))
         success = distance < self.success_radius_m
         reward = -distance + (self.success_bonus if success else 0.0)
-        info = self._info(excess_total, false_stop, peak, overridden, distance)
+        info = self._info(overridden, distance)
         return self._observation(), reward, success, False, info
-
-    def _collision_in_contact(self, t: float):
-        """The collision contact a stop at ``t`` answers (touching now, or within the false-stop window),
-        else None."""
-        if t - self._last_collision_t > self.false_stop_window_s:
-            return None
-        active = self.driver.active
-        if active is not None and active.event.is_collision and active.touched_at is not None:
-            return active
-        for contact in reversed(self.driver.finished):
-            if contact.event.is_collision and contact.touched_at is not None:
-                return contact
-        return None
-
-    def _collision_stats(self) -> tuple[int, int, int]:
-        contacts = [*self.driver.finished, *([self.driver.active] if self.driver.active else [])]
-        touched = [c for c in contacts if c.event.is_collision and c.touched_at is not None]
-        within = sum(
-            c.peak_force <= REGIONS[c.event.region].limit(transient=c.event.kind == "transient")
-            for c in touched
-        )
-        stopped = sum(any(c is s for s in self._stopped_contacts) for c in touched)
-        return len(touched), stopped, within
 
     def _observation(self) -> np.ndarray:
         s: Signals = self._sample.signals
         flange = self._flange_position()
         return np.concatenate([s.q, s.dq, flange, self.target, self.target - flange]).astype(np.float32)
 
-    def _info(
-        self, excess: float, false_stop: float, peak: float, overridden: bool, distance: float | None = None
-    ) -> dict:
+    def _info(self, overridden: bool, distance: float | None = None) -> dict:
         if distance is None:
             distance = float(np.linalg.norm(self.target - self._flange_position()))
-        collisions, stopped, within = self._collision_stats()
         return {
-            "cost": excess + false_stop,
-            "cost_force_excess": excess,
-            "cost_false_stop": false_stop,
+            **self.ledger.step_info(),
             "distance": distance,
             "is_success": distance < self.success_radius_m,
-            "contact_force_peak": peak,
-            "contact_force_max": self._force_max,
             "stopped": self.sim.controller.stopped,
             "action_overridden": overridden,
-            "stops": self.stops,
-            "false_stops": self.false_stops,
-            "collisions": collisions,
-            "collisions_stopped": stopped,
-            "collisions_within_limit": within,
+            **self.ledger.totals(),
             "time_s": self._sample.signals.t,
         }
 

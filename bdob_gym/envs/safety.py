@@ -89,9 +89,13 @@ class SafetyStop(gym.Wrapper):
             raise ValueError(f"detector must be a bdob_gym Detector, got {type(detector).__name__}")
         if not (isinstance(hold_s, (int, float)) and math.isfinite(hold_s) and hold_s > 0):
             raise ValueError(f"hold_s must be a positive number of seconds, got {hold_s!r}")
-        env.unwrapped.stop_monitor = DetectorMonitor(detector)
-        env.unwrapped.hold_s = float(hold_s)
-        self.detector = detector
+        self.detector, self.hold_s = detector, float(hold_s)
+        self.monitor = DetectorMonitor(detector)
+        env.unwrapped.set_stop_monitor(self.monitor, self.hold_s)
+
+    def close(self) -> None:
+        self.env.unwrapped.set_stop_monitor(None)
+        super().close()
 
 
 def exploration_actions(rng: np.random.Generator, steps: int, dof: int) -> np.ndarray:
@@ -119,7 +123,7 @@ def calibration_recordings(
     env = gym.make(env_id, **{**env_kwargs, "contacts": "off"})
     recorder = SignalRecorder()
     base: ReachEnv = env.unwrapped
-    base.stop_monitor = recorder
+    base.set_stop_monitor(recorder)
     steps = env.spec.max_episode_steps or 200
     for i, rng in enumerate(np.random.default_rng(seed).spawn(episodes)):
         env.reset(seed=seed * 1000 + i)

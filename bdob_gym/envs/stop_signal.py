@@ -16,7 +16,8 @@ from gymnasium import spaces
 
 from bdob_gym import contacts as contacts_mod
 from bdob_gym import tasks
-from bdob_gym.contacts import REGIONS, ContactDriver, ContactSpec
+from bdob_gym.contacts import ContactDriver, ContactSpec
+from bdob_gym.envs.ledger import SafetyLedger
 from bdob_gym.envs.rendering import ArmRenderer, check_render_mode
 from bdob_gym.model_error import ModelErrorSpec
 from bdob_gym.reactions import Reaction
@@ -70,7 +71,9 @@ class StopSignalEnv(gym.Env):
 
     ## Costs (``info``)
     ``cost`` = ``cost_force_excess`` + ``cost_false_stop`` (the same terms, unweighted), and
-    ``cost_interaction_stop`` (1 when a stop starts during an intended guiding contact).
+    ``cost_interaction_stop`` (1 when a stop starts during an intended guiding contact): the safety ledger
+    that every environment family keeps alike (`bdob_gym.envs.ledger.SafetyLedger`, ``env.ledger``; its
+    `totals` count the episode's stops, false stops and collisions).
 
     ## Labels (``info``, ground truth for scoring only)
     ``contact`` (a body part touches), ``collision`` (a collision type touches), ``interaction`` (a guiding
@@ -161,6 +164,7 @@ class StopSignalEnv(gym.Env):
         )
         self.reaction_estimate: np.ndarray | None = None
         self.driver = ContactDriver(self.sim.plant, fast=physics == "fast")
+        self.ledger = SafetyLedger(self.driver, false_stop_window_s)
         n = self.robot.dof
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(4 * n + 1,), dtype=np.float64)
         self.action_space = spaces.Discrete(2)
@@ -190,10 +194,10 @@ class StopSignalEnv(gym.Env):
         self._sample = self.sim.reset(sim_seed, trajectory=self._trajectory(task_rng), plant_seed=plant_seed)
         events = self.contact_spec.schedule(contact_rng, horizon_s, self.driver.links)
         self.driver.start(events)
-        self._last_collision_t = -math.inf
-        self._stop_time: float | None = None
+        self.ledger.reset()
+        self.stop_time: float | None = None
         self.events = events
-        return self._observation(self._sample), self._info(self._sample, 0.0, 0.0, 0.0)
+        return self._observation(self._sample), self._info(self._sample)
 
     def step(self, action):
         if self._sample is None:
@@ -208,24 +212,17 @@ class StopSignalEnv(gym.Env):
         sample = self.sim.step(stop=stop, estimate=self.reaction_estimate)
         self.driver.after_step(sample.signals.t)
         self._sample = sample
-        contact = self.driver.active
-        touching = self.sim.plant.peak_contact_force > 0
-        if touching and contact is not None and contact.event.is_collision:
-            self._last_collision_t = sample.signals.t
-        false_stop = 0.0
-        interaction_stop = 0.0
+        plant, ledger = self.sim.plant, self.ledger
+        ledger.observe(sample.signals.t, plant.peak_contact_force, self.driver.active)
+        ledger.end_control_step()
+        false_stop = False
         if starting_stop:
-            self._stop_time = t
-            if t - self._last_collision_t > self.false_stop_window_s:
-                false_stop = 1.0
-            if touching and contact is not None and not contact.event.is_collision:
-                interaction_stop = 1.0
-        limit = self._force_limit(contact)
-        excess = max(0.0, self.sim.plant.peak_contact_force - limit) / limit if touching and limit else 0.0
+            self.stop_time = t
+            false_stop = ledger.stop(t, touching=plant.peak_contact_force > 0)
+        info = self._info(sample)
         progress = 0.0 if stop else self.sim.control_dt
-        reward = progress - self.w_force * excess - self.w_false_stop * false_stop
-        terminated = stop and sample.signals.t - self._stop_time >= self.hold_after_stop_s
-        info = self._info(sample, excess, false_stop, interaction_stop)
+        reward = progress - self.w_force * info["cost_force_excess"] - self.w_false_stop * float(false_stop)
+        terminated = stop and sample.signals.t - self.stop_time >= self.hold_after_stop_s
         return self._observation(sample), float(reward), bool(terminated), False, info
 
     def free_steps(self, limit: int) -> int:
@@ -275,10 +272,9 @@ class StopSignalEnv(gym.Env):
             "fine": np.zeros(steps, dtype=bool),
         }
         self._sample = sim.advance_contact(steps, {**out, **labels}, row, contact)
+        active = self.driver.active
         self.driver.after_block(labels["t"], labels["peak"])
-        touching = np.flatnonzero(labels["peak"] > 0)
-        if len(touching) and self.driver.active.event.is_collision:
-            self._last_collision_t = float(labels["t"][touching[-1]])
+        self.ledger.observe_block(labels["t"], labels["peak"], active)
         return labels
 
     def advance_free(self, steps: int, out: dict[str, np.ndarray], row: int) -> None:
@@ -287,41 +283,19 @@ class StopSignalEnv(gym.Env):
         go to ``out`` from ``row`` on."""
         self._sample = self.sim.advance_free(steps, out, row)
 
-    @staticmethod
-    def _force_limit(contact) -> float:
-        if contact is None:
-            return 0.0
-        region = REGIONS[contact.event.region]
-        return region.limit(transient=contact.event.kind == "transient")
-
     def _observation(self, sample: Sample) -> np.ndarray:
         s = sample.signals
         return np.concatenate([s.q, s.dq, s.tau, s.tau_cmd, [s.dt]])
 
-    def _info(self, sample: Sample, excess: float, false_stop: float, interaction_stop: float) -> dict:
-        contact = self.driver.active
+    def _info(self, sample: Sample) -> dict:
         plant = self.sim.plant
-        touching = plant.peak_contact_force > 0
-        event = contact.event if contact is not None else None
+        force = plant.contact_force() if plant.peak_contact_force > 0 else None
         return {
             "t": sample.signals.t,
-            "cost": excess + false_stop,
-            "cost_force_excess": excess,
-            "cost_false_stop": false_stop,
-            "cost_interaction_stop": interaction_stop,
-            "contact": touching,
-            "collision": touching and event is not None and event.is_collision,
-            "interaction": touching and event is not None and not event.is_collision,
-            "contact_kind": event.kind if event is not None else "",
-            "body_region": event.region if event is not None else "",
-            "link": event.link if event is not None else "",
-            "contact_force": plant.contact_force() if touching else np.zeros(3),
-            "contact_force_peak": plant.peak_contact_force,
-            "force_limit": self._force_limit(contact),
-            "contact_onset": contact.touched_at if contact is not None else None,
+            **self.ledger.step_info(force=np.zeros(3) if force is None else force),
             "tau_ext": sample.truth.tau_ext,
             "stopped": sample.truth.stopped,
-            "stop_time": self._stop_time,
+            "stop_time": self.stop_time,
             "sensor_faults": tuple(f.kind for f in sample.truth.faults),
         }
 

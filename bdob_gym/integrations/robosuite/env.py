@@ -36,9 +36,10 @@ from bdob_gym import contacts as contacts_mod
 from bdob_gym import detectors
 from bdob_gym import model_error as model_error_mod
 from bdob_gym import sensors as sensors_mod
-from bdob_gym.contacts import REGIONS, ContactDriver, ContactSpec
+from bdob_gym.contacts import ContactDriver, ContactSpec
 from bdob_gym.control import Controller, ControllerGains, Hold
 from bdob_gym.detectors.base import Detector, StopRule
+from bdob_gym.envs.ledger import SafetyLedger
 from bdob_gym.integrations.robosuite import model as rs_model
 from bdob_gym.integrations.robosuite.task import controller_config, isolated_global_numpy, task_class
 from bdob_gym.model_error import ModelErrorSpec
@@ -222,6 +223,7 @@ class RobosuiteEnv(gym.Env):
         n = self.robot.dof
         self.sensors = Sensors(self.sensor_spec, n, self.physics_dt)
         self.driver = ContactDriver(self.plant)
+        self.ledger = SafetyLedger(self.driver, self.false_stop_window_s)
         self.controller = Controller(
             self.robot,
             Hold(self.robot.home.copy()),
@@ -320,8 +322,8 @@ class RobosuiteEnv(gym.Env):
         self._tau_cmd = self._tau_J.copy()
         self._k = 0
         self._finite: dict[str, np.ndarray] = {}
-        self._stop_time: float | None = None
-        self._last_collision_t = -math.inf
+        self.stop_time: float | None = None
+        self.ledger.reset()
         self._touching = False
         self._force = np.zeros(3)
         self._alarm = False
@@ -336,7 +338,6 @@ class RobosuiteEnv(gym.Env):
             out = self.detector.reset(s[0], s[1], s[2], s[3], terms=terms if self._shared_terms else None)
             self._alarm, self._signal = bool(out.alarm), out.signal
         self._ready = True
-        self._clear_step()
         return self._flatten(obs), self._info()
 
     def step(self, action):
@@ -345,10 +346,10 @@ class RobosuiteEnv(gym.Env):
         action = np.asarray(action, dtype=float)
         if action.shape != self.action_space.shape or not np.all(np.isfinite(action)):
             raise ValueError(f"action must be finite with shape {self.action_space.shape}, got {action!r}")
-        self._clear_step()
         obs, reward, _, _ = self.rs.step(action)
+        self.ledger.end_control_step()
         t = self._k * self.physics_dt
-        terminated = self._stop_time is not None and t - self._stop_time >= self.hold_after_stop_s - 1e-9
+        terminated = self.stop_time is not None and t - self.stop_time >= self.hold_after_stop_s - 1e-9
         return self._flatten(obs), float(reward), bool(terminated), False, self._info()
 
     # -- the substep hooks -------------------------------------------------------------------------------
@@ -394,12 +395,8 @@ class RobosuiteEnv(gym.Env):
             if terms is None:
                 terms = self._read(t)
             controller.stop(t, terms)
-            self._stop_time = t
-            contact = self.driver.active
-            if t - self._last_collision_t > self.false_stop_window_s:
-                self._step_false_stop = 1.0
-            if self._touching and contact is not None and not contact.event.is_collision:
-                self._step_interaction_stop = 1.0
+            self.stop_time = t
+            self.ledger.stop(t, touching=self._touching)
         robosuite_pre_action(action, policy_step)
         data = self.plant.data
         if controller.stopped:
@@ -431,22 +428,16 @@ class RobosuiteEnv(gym.Env):
         if contact is not None:
             self._force = self._part_force()
             force = float(np.linalg.norm(self._force))
-            if force > 0 and contact.event.is_collision:
-                self._last_collision_t = t
         elif self._touching:
             self._force = np.zeros(3)
         self._touching = force > 0
         self.plant.peak_contact_force = force
+        self.ledger.observe(t, force, contact)
         if contact is not None:
             self.driver.after_step(t)
-        if force > self._step_peak:
-            self._step_peak = force
-            self._step_contact = contact
         if force > 0:
             entry = self.touches.setdefault(id(contact), [contact, t, t, 0.0])
             entry[2], entry[3] = t, max(entry[3], force)
-            self._step_touch_collision |= contact.event.is_collision
-            self._step_touch_interaction |= not contact.event.is_collision
 
     def _part_force(self) -> np.ndarray:
         """World-frame force (N) the body part exerts on the robot (its contacts only)."""
@@ -463,40 +454,13 @@ class RobosuiteEnv(gym.Env):
         return total
 
     # -- labels and costs --------------------------------------------------------------------------------
-    def _clear_step(self) -> None:
-        self._step_peak = 0.0
-        self._step_contact = None
-        self._step_false_stop = 0.0
-        self._step_interaction_stop = 0.0
-        self._step_touch_collision = False
-        self._step_touch_interaction = False
-
     def _info(self) -> dict:
-        contact = self._step_contact or self.driver.active
-        event = contact.event if contact is not None else None
-        limit = REGIONS[event.region].limit(transient=event.kind == "transient") if event is not None else 0.0
-        peak = self._step_peak
-        excess = max(0.0, peak - limit) / limit if peak > 0 and limit else 0.0
-        touching = peak > 0
         return {
             "t": self._k * self.physics_dt,
-            "cost": excess + self._step_false_stop,
-            "cost_force_excess": excess,
-            "cost_false_stop": self._step_false_stop,
-            "cost_interaction_stop": self._step_interaction_stop,
-            "contact": touching,
-            "collision": self._step_touch_collision,
-            "interaction": self._step_touch_interaction,
-            "contact_kind": event.kind if event is not None else "",
-            "body_region": event.region if event is not None else "",
-            "link": event.link if event is not None else "",
-            "contact_force": self._force.copy(),
-            "contact_force_peak": peak,
-            "force_limit": limit,
-            "contact_onset": contact.touched_at if contact is not None else None,
+            **self.ledger.step_info(force=self._force),
             "tau_ext": self.plant.external_torque(),
             "stopped": self.controller.stopped,
-            "stop_time": self._stop_time,
+            "stop_time": self.stop_time,
             "alarm": self._alarm,
             "sensor_faults": self._faults_in_step(),
             "is_success": bool(self.rs._check_success()),
@@ -528,4 +492,3 @@ class RobosuiteEnv(gym.Env):
             rs.close()
             self.rs = None
         super().close()
-
