@@ -26,8 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from bdob_gym.benchmark import matching
-from bdob_gym.benchmark.episodes import Contact
-from bdob_gym.detectors.base import Recording
+from bdob_gym.truth import Contact, Recording
 
 MAX_GAP_S = 0.1
 """Longest step of ``t`` (s) accepted inside one log; a longer one is refused (split the log there)."""

@@ -31,6 +31,7 @@ import numpy as np
 from bdob_gym.detectors import kernels
 from bdob_gym.nominal import NominalModel, NominalTerms, TermsBatch
 from bdob_gym.robots.robot import Robot
+from bdob_gym.truth import Recording
 
 # Magnitudes no sensor of an arm produces: beyond them an input is a fault, not a measurement.
 PLAUSIBLE = {"q": 1e3, "dq": 1e3, "tau": 1e5, "tau_cmd": 1e5}  # rad, rad/s, N m, N m
@@ -106,46 +107,6 @@ class StopRule:
                 above = run >= self.debounce
             level[above] = 2
         return level
-
-
-@dataclass(frozen=True)
-class Recording:
-    """A recorded episode as a real robot's log has it: rows are control steps (SI units).
-
-    ``t`` (T,), ``q``, ``dq``, ``tau`` (T, n), ``tau_cmd`` (T, n) or None.
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    tau: np.ndarray
-    tau_cmd: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        for name in ("t", "q", "dq", "tau", "tau_cmd"):
-            kind = np.asarray(getattr(self, name)).dtype.kind
-            if kind in "cb" and getattr(self, name) is not None:
-                what = "complex" if kind == "c" else "bool"
-                raise ValueError(f"recording {name} must be real numbers, got a {what} array")
-        t = np.asarray(self.t, dtype=float)
-        if t.ndim != 1 or len(t) < 1:
-            raise ValueError(f"recording t must be a non-empty 1-D array, got shape {t.shape}")
-        object.__setattr__(self, "t", t)
-        for name in ("q", "dq", "tau", "tau_cmd"):
-            value = getattr(self, name)
-            if value is None:
-                continue
-            array = np.asarray(value, dtype=float)
-            if array.ndim != 2 or len(array) != len(t):
-                raise ValueError(f"recording {name} must have shape (T={len(t)}, n), got {array.shape}")
-            object.__setattr__(self, name, array)
-        if self.q.shape != self.dq.shape or self.q.shape != self.tau.shape:
-            raise ValueError(
-                f"recording q, dq, tau shapes differ: {self.q.shape}, {self.dq.shape}, {self.tau.shape}"
-            )
-
-    def __len__(self) -> int:
-        return len(self.t)
 
 
 @dataclass(frozen=True)

@@ -410,13 +410,9 @@ def check_robot(
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The arguments of ``bdob-gym check-robot``."""
     parser.add_argument("robot", help="MJCF file of the arm, or a catalogue or registered robot name")
-    parser.add_argument(
-        "--states", type=int, default=20, help="random states per dynamics check (default 20)"
-    )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the states and the motion (default 0)")
-    parser.add_argument(
-        "--motion-s", type=float, default=1.0, help="length of the exact-model motion, s (default 1.0)"
-    )
+    parser.add_argument("--states", type=int, default=20, help="random states per dynamics check")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the states and the motion")
+    parser.add_argument("--motion-s", type=float, default=1.0, help="length of the exact-model motion, s")
     parser.add_argument("--json", metavar="PATH", help="also write the report as JSON here")
 
 

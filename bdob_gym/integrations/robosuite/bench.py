@@ -14,16 +14,16 @@ import math
 
 import numpy as np
 
-from bdob_gym.benchmark.episodes import ROBOSUITE_PREFIX, Contact, Episode, contact_spec
-from bdob_gym.benchmark.suites import Scenario
-from bdob_gym.contacts import REGIONS
+from bdob_gym.benchmark.suites import Scenario, contact_spec
 from bdob_gym.detectors.base import Detector
 from bdob_gym.integrations.robosuite.env import ROBOTS, RobosuiteEnv
 from bdob_gym.integrations.robosuite.factory import record
 from bdob_gym.nominal import NominalModel
 from bdob_gym.robots.robot import Robot
+from bdob_gym.truth import Contact, Episode
 
-PREFIX = ROBOSUITE_PREFIX
+PREFIX = "robosuite/"
+"""Task prefix of the scenarios that run here (the backend ``robosuite``, `bdob_gym.benchmark.backends`)."""
 SPEEDS = {"slow": 0.25, "normal": 0.5, "fast": 1.0}
 CATALOGUE_TO_ROBOSUITE = {v: k for k, v in ROBOTS.items()}
 CACHED_ENVS = 4
@@ -83,7 +83,7 @@ def run(scenario: Scenario, detector: Detector | None = None) -> Episode:
             speed=SPEEDS[scenario.speed],
         )
         touches = sorted(env.touches.values(), key=lambda e: e[1])
-        stop_time = env._stop_time
+        stop_time = env.stop_time
     finally:
         env.set_detector(None)
     infos = labels["infos"]
@@ -100,7 +100,7 @@ def run(scenario: Scenario, detector: Detector | None = None) -> Episode:
                 onset=float(first),
                 end=float(last),
                 peak_force=float(peak),
-                limit=REGIONS[c.event.region].limit(transient=c.event.kind == "transient"),
+                limit=c.event.force_limit,
                 collision=c.event.is_collision,
                 intended_link=c.event.link,
                 tau_ext_peak=tuple(np.max(np.abs(tau_ext[during]), axis=0)) if during.any() else (),
