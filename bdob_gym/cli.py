@@ -65,11 +65,12 @@ def _one_line(exc: BaseException) -> str:
 def _list() -> None:
     import gymnasium as gym
 
-    from bdob_gym import benchmark, contacts, detectors, model_error, robots, sensors
+    from bdob_gym import benchmark, contacts, detectors, model_error, reactions, robots, sensors
 
     print("robots:", ", ".join(robots.names()))
     print("environments:", ", ".join(sorted(e for e in gym.registry if e.startswith("bdob_gym/"))))
     print("detectors:", ", ".join(detectors.names()))
+    print("reactions:", ", ".join(reactions.names()), f"(default {reactions.DEFAULT})")
     print("suites:", ", ".join(benchmark.names()))
     print("model error presets:", ", ".join(model_error.PRESETS))
     print("sensor presets:", ", ".join(sensors.PRESETS))
@@ -99,7 +100,7 @@ def _bench(args) -> None:
     from bdob_gym.benchmark import report, runner
 
     _out_folder(args.out)
-    suite = benchmark.make(args.suite)
+    suite = benchmark.make(args.suite, robot=args.robot)
     names = _detector_names(args.detectors)
     if args.executor == "ray":
         executor = runner.RayExecutor(address=args.address, workers=args.workers)
@@ -107,7 +108,18 @@ def _bench(args) -> None:
         executor = runner.LocalExecutor(args.workers)
     else:
         raise ValueError(f"unknown executor {args.executor!r}; known: local, ray")
-    benchmark.run(suite, names, args.out, executor=executor, resume=args.resume, progress=not args.quiet)
+    reactions = tuple(n.strip() for n in (args.reactions or "").split(",") if n.strip())
+    if args.reactions is not None and not reactions:
+        raise ValueError("--reactions names no reaction")
+    benchmark.run(
+        suite,
+        names,
+        args.out,
+        executor=executor,
+        resume=args.resume,
+        progress=not args.quiet,
+        reactions=reactions,
+    )
     _print_table(Path(args.out), report.write(args.out, plots=not args.no_plots))
 
 
@@ -195,8 +207,22 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     sub.add_parser("list", help="robots, environments, detectors, suites and presets", **kw)
     bench = sub.add_parser("bench", help="score detectors on a benchmark suite", epilog=EXAMPLES, **kw)
-    bench.add_argument("--suite", default="quick", help="suite name (see bdob-gym list)")
+    bench.add_argument(
+        "--suite", default="quick", help="suite name (see bdob-gym list), or a .toml/.json suite file"
+    )
+    bench.add_argument(
+        "--robot",
+        default=None,
+        help="run the suite on this arm: a robot name or an MJCF path (suites quick, smoke, standard-v0, "
+        "standard-v1)",
+    )
     bench.add_argument("--detectors", help="comma-separated names or module:Class (default: all built-in)")
+    bench.add_argument(
+        "--reactions",
+        default=None,
+        help="also score these stop reactions in the closed loop, comma-separated (see bdob-gym list); "
+        "the leaderboard gets a detector x reaction section",
+    )
     bench.add_argument("--out", default="runs/bench", help="output folder")
     bench.add_argument("--workers", type=int, default=1, help="parallel worker processes")
     bench.add_argument("--resume", action="store_true", help="continue a run in --out, skipping what is done")
@@ -211,7 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
     score.add_argument(
         "--log", required=True, help="t, q1..qn, dq1..dqn, tau1..taun [, contact, interaction]"
     )
-    score.add_argument("--robot", required=True, help="catalogue robot the log comes from")
+    score.add_argument("--robot", required=True, help="robot name or MJCF path of the arm the log comes from")
     score.add_argument("--detectors", help="comma-separated names (default: all built-in)")
     score.add_argument(
         "--thresholds",
@@ -233,6 +259,15 @@ def build_parser() -> argparse.ArgumentParser:
     from bdob_gym.rl import cli as rl_cli
 
     rl_cli.add_parsers(sub, **kw)
+    from bdob_gym.robots import check as robot_check
+
+    check = sub.add_parser(
+        "check-robot",
+        help="check that an arm (MJCF file or robot name) can be benchmarked: actuators, limits, Pinocchio "
+        "against MuJoCo, exact-model residual",
+        **kw,
+    )
+    robot_check.add_arguments(check)
     demo = sub.add_parser("demo", help="run the paper's simulation case with one contact and print it", **kw)
     demo.add_argument("--seed", type=int, default=0, help="seed of the plant and the contact")
     return parser
@@ -248,6 +283,10 @@ def _logging(verbose: bool) -> None:
 
 
 def _run(args) -> int:
+    if args.command == "check-robot":
+        from bdob_gym.robots import check as robot_check
+
+        return robot_check.run(args)  # 0 passed, 1 a check failed
     if args.command == "list":
         _list()
     elif args.command == "bench":

@@ -195,6 +195,11 @@ class Controller:
             params["omega_n"] = self.gains.stop_omega_n
         return reactions.make(reaction, self.robot, **params)
 
+    def set_reaction(self, reaction: str | Reaction) -> None:
+        """The reaction of the next stop: a `bdob_gym.reactions` name (built as in the constructor) or a
+        `Reaction`; a stop in progress keeps its own."""
+        self.reaction = self._reaction(reaction)
+
     def reset(self) -> None:
         self.reference = self.task
         self.stopped_at = None

@@ -33,9 +33,12 @@ def main() -> None:
     suite = benchmark.make(args.suite)
     names = list(BUILTIN) + args.extra
     out = Path(args.out or f"runs/{args.suite}")
+    episodes_file = out / runner.EPISODES_FILE
+    before = len(runner.read_lines(episodes_file)) if episodes_file.exists() else 0
     started = time.perf_counter()
     rows = benchmark.run(suite, names, out, executor=runner.LocalExecutor(args.workers), resume=True)
     elapsed = time.perf_counter() - started
+    scored = len(rows) > before  # a rerun on a finished folder only rewrites the tables: not a part
     table = report.write(out)
     ok = [r for r in rows if r["status"] == "ok"]
     record = sum(r["record_s"] for r in ok) / len(names)
@@ -43,7 +46,7 @@ def main() -> None:
     replay = sum(r["us_per_step"] * r["samples"] for r in ok) / 1e6
     timing_path = out / "timing.json"
     previous = json.loads(timing_path.read_text()) if timing_path.exists() else {}
-    parts = [*previous.get("parts", []), {"wall_s": elapsed, "workers": args.workers}]
+    parts = [*previous.get("parts", []), *([{"wall_s": elapsed, "workers": args.workers}] if scored else [])]
     wall = sum(p["wall_s"] for p in parts)
     timing = {
         "wall_s": wall,

@@ -123,7 +123,8 @@ def test_cli_bench_leaderboard_and_errors(tmp_path, capsys):
         main(["bench", "--suite", "smoke", "--detectors", "bdob", "--out", str(out), "--quiet", "--no-plots"])
         == 0
     )
-    assert "| 1 | bdob | smoke |" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "bdob" in printed and "leaderboard.md" in printed
     assert main(["leaderboard", str(out), "--no-plots"]) == 0
     assert main(["bench", "--suite", "nope", "--out", str(tmp_path / "x")]) == 2
     assert "unknown suite 'nope'" in capsys.readouterr().err
@@ -134,6 +135,11 @@ def test_cli_bench_leaderboard_and_errors(tmp_path, capsys):
     assert main(["list"]) == 0
     listing = capsys.readouterr().out
     assert "bdob_gym/Keti7Cycle-v0" in listing and "standard-v0" in listing and "bdob" in listing
+    assert "reactions: brake_hold" in listing and "reflex" in listing and "reactions-v1" in listing
+    assert main(["bench", "--suite", "smoke", "--reactions", "hover", "--out", str(tmp_path / "z")]) == 2
+    assert "hover" in capsys.readouterr().err
+    assert main(["bench", "--suite", "smoke", "--reactions", ",", "--out", str(tmp_path / "w")]) == 2
+    assert "--reactions names no reaction" in capsys.readouterr().err
 
 
 def test_ray_executor_gives_the_same_table(smoke_run, tmp_path):

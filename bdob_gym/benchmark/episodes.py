@@ -6,36 +6,27 @@ from __future__ import annotations
 
 import bisect
 import copy
-import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from bdob_gym.benchmark.suites import Scenario
-from bdob_gym.contacts import REGIONS, ContactSpec
-from bdob_gym.contacts import preset as contact_preset
-from bdob_gym.detectors.base import Detector, Recording
+from bdob_gym import reactions
+from bdob_gym.benchmark import backends
+from bdob_gym.benchmark.suites import Scenario, contact_spec
+from bdob_gym.detectors.base import Detector
 from bdob_gym.envs.policy import DetectorPolicy
 from bdob_gym.envs.stop_signal import StopSignalEnv
 from bdob_gym.nominal import NominalModel
 from bdob_gym.plant import restore_attributes, saved_attributes
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
-
-BENCH_CONTACT_RATE = 1.0
-"""Contacts per second of free time in benchmark episodes (presets with a fixed schedule keep theirs); the
-first contact of an episode is certain, between 0.5 s and 1.0 s."""
+from bdob_gym.truth import Contact, Episode, Recording
 
 
-def contact_spec(name: str) -> ContactSpec:
-    spec = contact_preset(name)
-    if spec.onsets is None and spec.rate_per_s > 0:
-        spec = dataclasses.replace(spec, rate_per_s=BENCH_CONTACT_RATE, separation_s=0.8, first_jitter_s=0.5)
-    return spec
-
-
-def make_env(scenario: Scenario, physics: str = "fast") -> StopSignalEnv:
+def make_env(scenario: Scenario, physics: str = "fast", reaction: str | None = None) -> StopSignalEnv:
+    """The environment of ``scenario``; ``reaction``: its stop reaction (default ``brake_hold``)."""
     return StopSignalEnv(
         scenario.robot,
         task=scenario.task,
@@ -46,77 +37,34 @@ def make_env(scenario: Scenario, physics: str = "fast") -> StopSignalEnv:
         default_steps=round(scenario.duration_s / 1e-3),
         hold_after_stop_s=math.inf,  # a stopped arm stays in the episode: later contacts still count
         physics=physics,
+        reaction=reaction or reactions.DEFAULT,
     )
-
-
-@dataclass(frozen=True)
-class Contact:
-    """One contact as the physics made it (ground truth, for scoring only).
-
-    ``onset``/``end``: s, first and last control step with force; ``peak_force``: N; ``limit``: the ISO/TS
-    15066 limit of ``region`` (transient or quasi-static), N; ``intended_link``: the link the generator aimed
-    at; ``link``: the robot body that took the largest share of the normal impulse (``"base"`` for a body
-    that no joint moves); ``bodies``: every robot body that took force; ``base_only``: all force went into
-    bodies that no joint moves; ``tau_ext_peak``: per joint max |tau_ext| over the contact, N m; ``speed``:
-    relative approach speed along the normal at the first touch, m/s; ``force_t``/``force_n``: per control
-    step from onset to end, the time (s) and the peak force over its physics steps (N); ``impulse_ns``: N s;
-    ``point``/``force``: the contact point (m) and the force on the arm (N, world frame) at each step's
-    peak, (k, 3)."""
-
-    kind: str
-    region: str
-    link: str
-    onset: float
-    end: float
-    peak_force: float
-    limit: float
-    collision: bool
-    intended_link: str = ""
-    bodies: tuple[str, ...] = ()
-    base_only: bool = False
-    tau_ext_peak: tuple[float, ...] = ()
-    speed: float = float("nan")
-    force_t: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0), repr=False, compare=False)
-    force_n: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0), repr=False, compare=False)
-    impulse_ns: float = 0.0
-    point: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)), repr=False, compare=False)
-    force: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)), repr=False, compare=False)
-
-
-@dataclass(frozen=True)
-class Episode:
-    """An episode's signals (what detectors see) and its ground truth (for scoring only): ``tau_ext``
-    (T, n), the true external joint torque at every sample, N m."""
-
-    recording: Recording
-    contacts: tuple[Contact, ...]
-    sensor_fault: np.ndarray  # (T,) bool: a sensor fault acts at the sample
-    stop_time: float | None
-    tau_ext: np.ndarray | None = None
-
-
-ROBOSUITE_PREFIX = "robosuite/"
-"""Task prefix of the scenarios that run in a robosuite task (`bdob_gym.integrations.robosuite.bench`)."""
 
 
 def robot_and_nominal(scenario: Scenario) -> tuple[Robot, NominalModel]:
     """The arm and the nominal model that the detectors of ``scenario`` use."""
-    if scenario.task.startswith(ROBOSUITE_PREFIX):
-        from bdob_gym.integrations.robosuite import bench
-
-        return bench.robot_and_nominal(scenario)
+    backend = backends.for_task(scenario.task)
+    if backend is not None:
+        return backend.robot_and_nominal(scenario)
     robot = catalogue.make(scenario.robot)
     return robot, NominalModel(robot)
 
 
-def run(scenario: Scenario, policy: DetectorPolicy | None = None, physics: str = "fast") -> Episode:
-    """Run ``scenario``; with ``policy`` its detector stops the arm (closed loop). ``physics``: ``"fast"``
-    (coarse steps away from contacts, compiled) or ``"reference"`` (fine steps throughout)."""
-    if scenario.task.startswith(ROBOSUITE_PREFIX):  # recorded at robosuite's physics rate
-        from bdob_gym.integrations.robosuite import bench
-
-        return bench.run(scenario, None if policy is None else policy.detector)
-    env = make_env(scenario, physics)
+def run(
+    scenario: Scenario,
+    policy: DetectorPolicy | None = None,
+    physics: str = "fast",
+    reaction: str | None = None,
+) -> Episode:
+    """Run ``scenario``; with ``policy`` its detector stops the arm (closed loop) with ``reaction`` (default
+    ``brake_hold``), fed the detector's estimate. ``physics``: ``"fast"`` (coarse steps away from
+    contacts, compiled) or ``"reference"`` (fine steps throughout)."""
+    backend = backends.for_task(scenario.task)
+    if backend is not None:  # e.g. robosuite, recorded at its own physics rate
+        if reaction is not None:
+            raise ValueError(f"task {scenario.task!r}: its backend keeps its own stop, reaction must be None")
+        return backend.run(scenario, None if policy is None else policy.detector)
+    env = make_env(scenario, physics, reaction)
     episode = run_env(env, scenario.seed, scenario.plant_seed, policy)
     env.close()
     return episode
@@ -218,7 +166,7 @@ class _Recorder:
                     onset=float(e["t"][0]),
                     end=float(e["t"][-1]),
                     peak_force=float(max(e["f"])),
-                    limit=REGIONS[event.region].limit(transient=event.kind == "transient"),
+                    limit=event.force_limit,
                     collision=event.is_collision,
                     intended_link=event.link,
                     bodies=tuple(dict.fromkeys(name(b) for b in bodies)),
@@ -322,11 +270,16 @@ def run_env(
     steps = env.default_steps
     rec = _Recorder(env, steps)
     rec.store(0, obs, info)
-    action = policy.reset(obs) if policy is not None else 0
+    action = 0
+    if policy is not None:
+        action = policy.reset(obs)
+        env.reaction_estimate = policy.estimate
     return _continue(env, rec, 0, steps, obs, action, policy, stop_index, snapshots)
 
 
-def _continue(env, rec, k0, steps, obs, action, policy, stop_index, snapshots) -> Episode:
+def _continue(env, rec, k0, steps, obs, action, policy, stop_index, snapshots, follow=None) -> Episode:
+    """Run ``env`` on from sample ``k0`` of ``rec`` (see `run_env`); ``follow``: a `_Follower` whose
+    detector runs online from the stop on and feeds ``env.reaction_estimate``."""
     wanted = sorted(snapshots) if snapshots else []
     k = k0
     if snapshots is not None and k0 in snapshots and snapshots[k0] is None:
@@ -364,6 +317,8 @@ def _continue(env, rec, k0, steps, obs, action, policy, stop_index, snapshots) -
                 continue
         if stop_index is not None and k >= stop_index:
             action = 1
+            if follow is not None:
+                env.reaction_estimate = follow.estimate(rec, k)
         obs, _, _, _, info = env.step(action)
         k += 1
         rec.store(k, obs, info)
@@ -371,14 +326,38 @@ def _continue(env, rec, k0, steps, obs, action, policy, stop_index, snapshots) -
             snapshots[k] = _snapshot(env, rec)
         if policy is not None:
             action = policy(obs)
+            env.reaction_estimate = policy.estimate
         if policy is not None and env.driver.active is None and not env.driver.events:
             break  # closed loop: every contact is over, the rest of the episode cannot change its scores
-    return rec.episode(k + 1, env._stop_time)
+    return rec.episode(k + 1, env.stop_time)
 
 
-def closed_loop(scenario: Scenario, detector: Detector, physics: str = "fast") -> Episode:
-    """The scenario with ``detector`` stopping the arm on its first alarm."""
-    return run(scenario, DetectorPolicy(detector), physics)
+class _Follower:
+    """A detector run online along a closed loop for a reaction that follows its estimate: `estimate`
+    brings it up to a sample of the recording (from where it stands, or from sample 0) and returns its
+    per-joint estimate there (`DetectorPolicy.estimate`), or None."""
+
+    def __init__(self, detector: Detector) -> None:
+        self.detector, self.at = detector, None
+
+    def estimate(self, rec: _Recorder, k: int) -> np.ndarray | None:
+        det, a = self.detector, rec.arrays
+        if self.at is None:
+            det.reset(rec.t[0], a["q"][0], a["dq"][0], a["tau"][0])
+            self.at = 0
+        out = None
+        for j in range(self.at + 1, k + 1):
+            out = det.update(rec.t[j], a["q"][j], a["dq"][j], a["tau"][j], a["tau_cmd"][j])
+        self.at = max(self.at, k)
+        signal = None if out is None else np.asarray(out.signal, dtype=float)
+        return signal if signal is not None and signal.shape == (det.robot.dof,) else None
+
+
+def closed_loop(
+    scenario: Scenario, detector: Detector, physics: str = "fast", reaction: str | None = None
+) -> Episode:
+    """The scenario with ``detector`` stopping the arm on its first alarm, with ``reaction``."""
+    return run(scenario, DetectorPolicy(detector), physics, reaction)
 
 
 SNAPSHOT_EVERY_S = 0.05
@@ -396,31 +375,52 @@ class Branching:
     stop (tested)."""
 
     def __init__(self, scenario: Scenario, physics: str = "fast") -> None:
-        if scenario.task.startswith(ROBOSUITE_PREFIX):
-            raise ValueError("closed loops branch in the bdob-gym environments only")
+        if backends.name_of(scenario.task) is not None:
+            raise ValueError(
+                f"task {scenario.task!r}: closed loops branch in bdob-gym's own environments only"
+            )
         self.env = env = make_env(scenario, physics)
         every = max(1, round(SNAPSHOT_EVERY_S / env.sim.control_dt))
         self._snapshots: dict[int, object] = dict.fromkeys(range(0, env.default_steps, every))
         self.episode = run_env(env, scenario.seed, scenario.plant_seed, snapshots=self._snapshots)
 
-    def closed_loops(self, stop_index: dict[str, int | None]) -> dict[str, Episode]:
+    def closed_loops(
+        self,
+        stop_index: dict[str, int | None],
+        reaction: str | None = None,
+        follow: Callable[[str], Detector] | None = None,
+    ) -> dict[str, Episode]:
         """For each name, the episode in which the arm is stopped from the step after sample
         ``stop_index[name]`` on (latched): a detector's closed loop, since its first alarm is the same in
         open and closed loop. ``None``: never alarmed, the open-loop episode. Names with the same stop
-        share one branch."""
+        share one branch.
+
+        ``reaction``: the stop reaction (a `bdob_gym.reactions` name; default the environment's,
+        ``brake_hold``). A reaction that follows the detector's estimate (``follows_estimate``) needs
+        ``follow``: ``follow(name)`` makes the named detector, which then runs online through the branch
+        (from t = 0 on the recorded samples, then on the closed loop's) and feeds ``reaction_estimate``."""
         env, last = self.env, len(self.episode.recording.t) - 1
+        follows = False
+        if reaction is not None:
+            follows = reactions.reaction_class(reaction).follows_estimate
+            if follows and follow is None:
+                raise ValueError(f"reaction {reaction!r} follows the detector's estimate: pass follow")
         taken = sorted(k for k in self._snapshots if self._snapshots[k] is not None)
-        runs: dict[int, Episode] = {}
+        runs: dict[tuple, Episode] = {}
         out: dict[str, Episode] = {}
         for name, k in stop_index.items():
             if k is None or k >= last:
                 out[name] = self.episode
                 continue
-            if k not in runs:
+            key = (k, name if follows else None)
+            if key not in runs:
                 start = taken[bisect.bisect_right(taken, k) - 1]
                 rec = _branch(env, self._snapshots[start])
-                runs[k] = _continue(env, rec, start, env.default_steps, None, 0, None, k, None)
-            out[name] = runs[k]
+                if reaction is not None:
+                    env.sim.controller.set_reaction(reaction)
+                follower = _Follower(follow(name)) if follows else None
+                runs[key] = _continue(env, rec, start, env.default_steps, None, 0, None, k, None, follower)
+            out[name] = runs[key]
         return out
 
     def close(self) -> None:

@@ -232,6 +232,7 @@ def _version1(rows: list[dict]) -> dict | None:
         "transient_impacts": scoring.transient_impacts(data),
         "breakdowns": scoring.breakdowns(data, points),
         "by_sensors": scoring.by_sensors(rows),
+        "reactions": scoring.reaction_harm(data),
     }
 
 
@@ -347,30 +348,16 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
         "### Harm in the closed loop (quasi-static collisions, calibrated thresholds, stop and hold)",
         "",
     ]
+    fields = _harm_fields(rows)
     lines += _table_lines(
-        [
-            "detector",
-            "collisions",
-            "force at detection N",
-            "peak after detection N",
-            "time above limit s",
-            "impulse above limit N s",
-        ],
-        [
-            [
-                r["detector"],
-                _fmt(r.get("quasi_static_collisions")),
-                _fmt(r.get("force_at_detection_n_median")),
-                _fmt(r.get("peak_after_detection_n_median")),
-                _fmt(r.get("time_above_limit_s_mean")),
-                _fmt(r.get("impulse_above_limit_ns_mean")),
-            ]
-            for r in rows
-        ],
+        ["detector", "collisions", *(HARM_HEADERS[HARM_FIELDS.index(f)] for f in fields)],
+        [[r["detector"], _fmt(r.get("quasi_static_collisions")), *_harm_cells(r, fields)] for r in rows],
     )
     lines += ["", "Medians of the forces, means of the time and impulse, per collision.", ""]
     if v1 is None:
         return lines
+    if v1.get("reactions"):
+        lines += _markdown_reactions(v1["reactions"])
     c = v1["counts"]
     lines += [
         "### Collisions (test split, labels from the physics)",
@@ -437,6 +424,58 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
     return lines
 
 
+HARM_FIELDS = (
+    "force_at_detection_n_median",
+    "peak_after_detection_n_median",
+    "force_0p5s_after_detection_n_median",
+    "time_above_limit_s_mean",
+    "impulse_above_limit_ns_mean",
+)
+HARM_HEADERS = (
+    "force at detection N",
+    "peak after detection N",
+    "force 0.5 s after detection N",
+    "time above limit s",
+    "impulse above limit N s",
+)
+
+
+def _harm_fields(entries: list[dict]) -> tuple[str, ...]:
+    """`HARM_FIELDS` that some entry has (rows stored before the force 0.5 s after detection was kept
+    lack it)."""
+    return tuple(f for f in HARM_FIELDS if any(_finite(e.get(f)) for e in entries))
+
+
+def _harm_cells(entry: dict, fields: tuple[str, ...] = HARM_FIELDS) -> list[str]:
+    return [_cell(entry, f) for f in fields]
+
+
+def _markdown_reactions(table: list[dict]) -> list[str]:
+    """The detector x reaction harm section (`scoring.reaction_harm`)."""
+    lines = [
+        "### Reactions: harm in the closed loop by detector and stop reaction",
+        "",
+        "The same quasi-static collisions, each detector stopping the arm at its first alarm, under each "
+        "stop reaction (`bdob_gym.reactions`). Safety score as above; `vs default`: paired 95 % interval "
+        "of the safety score minus the default reaction's (brake_hold). Brackets: 95 % intervals.",
+        "",
+    ]
+    fields = _harm_fields(table)
+    body = [
+        [
+            e["detector"],
+            e["reaction"],
+            _cell(e, "safety_score"),
+            _fmt(e.get("safety_score_vs_default_ci")),
+            *_harm_cells(e, fields),
+        ]
+        for e in table
+    ]
+    headers = (HARM_HEADERS[HARM_FIELDS.index(f)] for f in fields)
+    lines += _table_lines(["detector", "reaction", "safety score", "vs default", *headers], body)
+    return [*lines, "", "Per detector and reaction: `reactions.csv`.", ""]
+
+
 def _finite(value) -> bool:
     return value is not None and isinstance(value, float) and math.isfinite(value)
 
@@ -478,6 +517,8 @@ def write(out: Path | str, plots: bool = True) -> list[dict]:
         curves = [{"detector": r["detector"], **p} for r in clean for p in r.get("curve", [])]
         write_atomic(out / "operating_points.csv", _csv([_clean(c) for c in curves]))
         write_atomic(out / "by_sensors.csv", _csv([_clean(e) for e in v1["by_sensors"]]))
+        if v1["reactions"]:
+            write_atomic(out / "reactions.csv", _csv([_clean(e) for e in v1["reactions"]]))
         summary = {"counts": v1["counts"], "transient_impacts": v1["transient_impacts"]}
         write_atomic(out / "summary.json", json.dumps(_clean(summary), indent=1))
     write_atomic(out / "leaderboard.md", text)

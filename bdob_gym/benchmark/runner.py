@@ -39,7 +39,8 @@ from pathlib import Path
 import numpy as np
 
 from bdob_gym import detectors
-from bdob_gym.benchmark import episodes, matching
+from bdob_gym import reactions as reactions_mod
+from bdob_gym.benchmark import backends, episodes, matching
 from bdob_gym.benchmark.suites import Scenario, Suite
 from bdob_gym.benchmark.workers import exit_with_parent
 from bdob_gym.detectors.base import StopRule
@@ -56,6 +57,9 @@ ROC_SCALES = (0.5, 0.71, 1.0, 1.41, 2.0, 2.83, 4.0)
 """Version 0's ROC scales (rounded members of ``SCALES``)."""
 EPISODES_FILE = "episodes.jsonl"
 QUASI_STATIC = ("push", "clamp")
+FORCE_AFTER_S = 0.5
+"""The harm metrics' force "0.5 s after detection" (a clamp the reaction has had time to release), s."""
+DEFAULT_REACTION = reactions_mod.DEFAULT
 
 
 # -- storage ----------------------------------------------------------------------------------------------
@@ -172,13 +176,18 @@ def score_scenario(
     calibration: dict,
     closed_loop: str = "all",
     stored: dict[str, dict] | None = None,
+    reactions: tuple[str, ...] = (),
 ) -> list[dict]:
     """Record ``scenario`` once, replay it through every detector at every threshold scale, then run it
     closed-loop from each detector's first alarm at the calibrated thresholds.
 
     ``calibration`` is the result of `calibrate_key` for the scenario's calibration key; ``closed_loop``
     is the suite's `Suite.closed_loop` rule. With ``stored`` (detector -> its stored row), the closed
-    loop is not rerun: its stored fields are kept where the first alarm is unchanged (`rematch`)."""
+    loop is not rerun: its stored fields are kept where the first alarm is unchanged (`rematch`).
+
+    ``reactions``: further stop reactions (`bdob_gym.reactions` names) whose closed loops go under
+    ``row["reactions"][name]`` in the fields of ``row["closed"]`` (the default reaction, ``brake_hold``);
+    the benchmark scores detector x reaction on them (`scoring.reaction_harm`)."""
     thresholds, errors = calibration["thresholds"], calibration["errors"]
     started = time.perf_counter()
     branching = None
@@ -224,28 +233,36 @@ def score_scenario(
             if not _keep_closed(stored.get(name), rows[name], rec.t, k)
         }
     if collisions and first_alarm:
+
+        def make(name: str):
+            th = np.array(thresholds[name])
+            return detectors.make(name, robot, nominal=nominal, stop=StopRule(thresholds=th))
+
         started = time.perf_counter()
-        if not _needs_closed_loop(scenario, collisions, closed_loop):
+        needed = _needs_closed_loop(scenario, collisions, closed_loop)
+        if not needed:
             closed = dict.fromkeys(first_alarm, recorded)
         elif branching is not None:
             closed = branching.closed_loops(first_alarm)
-        else:  # robosuite tasks, which cannot branch: rerun with the detector stopping the arm
-            closed = {
-                name: episodes.closed_loop(
-                    scenario,
-                    detectors.make(
-                        name, robot, nominal=nominal, stop=StopRule(thresholds=np.array(thresholds[name]))
-                    ),
-                )
-                for name in first_alarm
-            }
+        else:  # another backend's tasks (robosuite), which cannot branch: rerun with the detector
+            closed = {name: episodes.closed_loop(scenario, make(name)) for name in first_alarm}
         elapsed = time.perf_counter() - started
-        for name, episode in closed.items():
-            rows[name]["closed"] = _closed(
-                episode, collisions, rows[name]["collisions"], rec.t, first_alarm[name]
-            )
-            if episode is recorded:
-                rows[name]["closed"]["source"] = "open loop"
+        by_reaction = {DEFAULT_REACTION: closed}
+        for reaction in reactions:
+            if reaction not in by_reaction:  # (other backends take no reactions: `run`)
+                by_reaction[reaction] = (
+                    branching.closed_loops(first_alarm, reaction, make) if needed else closed
+                )
+        for reaction, episodes_of in by_reaction.items():
+            for name, episode in episodes_of.items():
+                entry = _closed(episode, collisions, rows[name]["collisions"], rec.t, first_alarm[name])
+                if episode is recorded:
+                    entry["source"] = "open loop"
+                if reaction == DEFAULT_REACTION:
+                    rows[name]["closed"] = entry
+                if reaction in reactions:
+                    rows[name].setdefault("reactions", {})[reaction] = entry
+        for name in closed:
             rows[name]["closed_loop_s"] = elapsed / len(closed)
     if branching is not None:
         branching.close()
@@ -267,6 +284,8 @@ def _keep_closed(old: dict | None, row: dict, t: np.ndarray, first_alarm: int | 
     ]
     if same:
         row["closed"] = old["closed"]
+        if "reactions" in old:
+            row["reactions"] = old["reactions"]
         for key in ("closed_loop_s",):
             if key in old:
                 row[key] = old[key]
@@ -289,14 +308,22 @@ def rematch(
         by_key: dict[str, dict[str, dict]] = {}
         for row in rows:
             by_key.setdefault(row["key"], {})[row["detector"]] = row
-        suite_rule = _closed_loop_rule(json.loads((out / "suite.json").read_text()))
+        suite_file = json.loads((out / "suite.json").read_text())
+        suite_rule, stored_reactions = _closed_loop_rule(suite_file), tuple(suite_file.get("reactions", ()))
         jobs = []
         for stored in by_key.values():
             scenario = Scenario(**next(iter(stored.values()))["scenario"])
             if scenario.contacts == "off":
                 continue  # no contact: nothing that matching could classify differently
             jobs.append(
-                (scenario, sorted(stored), calibrations[scenario.calibration_key], suite_rule, stored)
+                (
+                    scenario,
+                    sorted(stored),
+                    calibrations[scenario.calibration_key],
+                    suite_rule,
+                    stored,
+                    stored_reactions,
+                )
             )
         new: dict[tuple[str, str], dict] = {}
         with _progress(progress)(total=len(jobs), desc="rematch", unit="episode") as pbar:
@@ -340,7 +367,7 @@ def _scores(row: dict) -> dict:
 def _may_need_closed_loop(scenario: Scenario, rule: str) -> bool:
     """Whether `_needs_closed_loop` can hold for ``scenario`` whatever its collisions: then its open loop
     is recorded with snapshots to branch from (`episodes.Branching`)."""
-    if scenario.task.startswith(episodes.ROBOSUITE_PREFIX) or scenario.contacts == "off":
+    if backends.name_of(scenario.task) is not None or scenario.contacts == "off":
         return False
     return rule == "all" or scenario.split == "test"
 
@@ -483,6 +510,10 @@ def _closed(
             entry["force_at_detection_n"] = None if detection is None else _force_at(c, detection)
             after = _series_after(twin, detection) if twin is not None and detection is not None else None
             entry["peak_after_detection_n"] = None if after is None else after
+            later = None if detection is None else detection + FORCE_AFTER_S
+            entry["force_0p5s_after_detection_n"] = (
+                None if later is None else (_force_at(twin, later) if twin is not None else 0.0)
+            )
             time_above, impulse = _above(twin, c.limit) if twin is not None else (0.0, 0.0)
             entry.update(time_above_limit_s=time_above, impulse_above_limit_ns=impulse)
         out.append(entry)
@@ -490,11 +521,15 @@ def _closed(
 
 
 def _force_at(contact, t_query: float) -> float | None:
+    """The contact's force (N) at the control step of ``t_query`` (s): 0 before its first and after its
+    last step with force; None without a force series."""
     t = np.asarray(getattr(contact, "force_t", ()), dtype=float)
     if not len(t):
         return None
+    if t_query < t[0] - 1e-9 or t_query > t[-1] + 1e-9:
+        return 0.0
     k = int(np.searchsorted(t, t_query - 1e-9))
-    return float(np.asarray(contact.force_n)[min(k, len(t) - 1)]) if t_query >= t[0] - 1e-9 else 0.0
+    return float(np.asarray(contact.force_n)[min(k, len(t) - 1)])
 
 
 def _series_after(contact, t_query: float) -> float | None:
@@ -559,16 +594,28 @@ def run(
     executor: LocalExecutor | RayExecutor | None = None,
     resume: bool = False,
     progress: bool = True,
+    reactions: tuple[str, ...] = (),
 ) -> list[dict]:
-    """Score ``detector_names`` on ``suite`` into ``out``; return all result rows (existing and new)."""
+    """Score ``detector_names`` on ``suite`` into ``out``; return all result rows (existing and new).
+    ``reactions``: also score each detector with these stop reactions in the closed loop
+    (`score_scenario`)."""
     out = Path(out)
     if not detector_names:
         raise ValueError("detectors is empty")
     for name in detector_names:
         detectors.detector_class(name)  # unknown names fail now, with the list of known ones
+    reactions = tuple(reactions)
+    for name in reactions:
+        reactions_mod.reaction_class(name)  # likewise
+    if reactions and any(backends.name_of(s.task) is not None for s in suite.tests):
+        raise ValueError(
+            f"reactions: suite {suite.name!r} runs tasks of another backend, which keep their stop"
+        )
     out.mkdir(parents=True, exist_ok=True)
     with _locked(out):
-        return _run_locked(suite, detector_names, out, executor or LocalExecutor(), resume, progress)
+        return _run_locked(
+            suite, detector_names, out, executor or LocalExecutor(), resume, progress, reactions
+        )
 
 
 @contextmanager
@@ -592,6 +639,7 @@ def _run_locked(
     executor: LocalExecutor | RayExecutor,
     resume: bool,
     progress: bool,
+    reactions: tuple[str, ...] = (),
 ) -> list[dict]:
     episodes_path = out / EPISODES_FILE
     if episodes_path.exists() and not resume:
@@ -607,6 +655,11 @@ def _run_locked(
                 f"{out} holds suite {previous.get('suite')!r} version {previous.get('version')!r}, not "
                 f"{suite.name!r} version {suite.version!r}: choose another --out"
             )
+        if tuple(previous.get("reactions", ())) != reactions:
+            raise ValueError(
+                f"{out} was run with reactions {previous.get('reactions', [])}, not {list(reactions)}: "
+                "resume with the same --reactions, or choose another --out"
+            )
     write_atomic(
         suite_path,
         json.dumps(
@@ -616,6 +669,7 @@ def _run_locked(
                 "description": suite.description,
                 "detectors": detector_names,
                 "closed_loop": suite.closed_loop,
+                "reactions": list(reactions),
             },
             indent=2,
         ),
@@ -645,7 +699,9 @@ def _run_locked(
     for scenario in suite.tests:
         missing = [d for d in detector_names if (scenario.key, d) not in done]
         if missing:
-            jobs.append((scenario, missing, thresholds[scenario.calibration_key], suite.closed_loop))
+            jobs.append(
+                (scenario, missing, thresholds[scenario.calibration_key], suite.closed_loop, None, reactions)
+            )
     with bar(total=len(jobs), desc="score", unit="episode") as pbar:
 
         def store(rows: list[dict]) -> None:

@@ -170,38 +170,93 @@ def _safe(num: float, den: float) -> float:
     return float(num / den) if den else math.nan
 
 
-def harm(data: SuiteData, detector: str) -> dict:
-    """Closed-loop harm of the quasi-static observable collisions (see the module docstring)."""
+def closed_of(row: dict, reaction: str | None = None) -> dict:
+    """A result row's closed loop under ``reaction`` (None: the default reaction's, ``row["closed"]``). A
+    row without that reaction's entry had no closed loop of its own (no collision, no alarm, or a stop
+    that could not change a score): its ``closed`` fields, the same under every reaction, stand."""
+    if reaction is not None and reaction in row.get("reactions", {}):
+        return row["reactions"][reaction]
+    return row.get("closed", {})
+
+
+def reactions_of(data: SuiteData) -> list[str]:
+    """The reactions a suite's rows were scored with (``bench --reactions``), in first-seen order."""
+    seen: dict[str, None] = {}
+    for by_key in data.by_detector.values():
+        for row in by_key.values():
+            seen.update(dict.fromkeys(row.get("reactions", {})))
+    return list(seen)
+
+
+def harm(data: SuiteData, detector: str, reaction: str | None = None) -> dict:
+    """Closed-loop harm of the quasi-static observable collisions (see the module docstring), with the
+    default stop reaction or ``reaction``: the safety score, and the medians of the force at detection,
+    the peak after it and the force 0.5 s after it (what a reaction that releases a clamp lowers), and
+    the means of the time and impulse above the limit; each with its bootstrap interval."""
     rows = data.rows(detector, data.test_keys)
     E = len(rows)
     closed_excess, open_excess = np.zeros(E), np.zeros(E)
-    at_detection, after, time_above, impulse = [], [], [], []
+    series: dict[str, tuple[list[float], list[int]]] = {
+        k: ([], [])
+        for k in ("force_at_detection_n", "peak_after_detection_n", "force_0p5s_after_detection_n")
+    }
+    time_above, impulse, episode = [], [], []
     for e, row in enumerate(rows):
-        closed = row.get("closed", {}).get("collisions", [])
+        closed = closed_of(row, reaction).get("collisions", [])
         for i, c in enumerate(row["collisions"]):
             if c["kind"] not in QUASI_STATIC or not c.get("observable", True) or i >= len(closed):
                 continue
             k = closed[i]
             open_excess[e] += c.get("open_impulse_above_limit_ns") or 0.0
             closed_excess[e] += k.get("impulse_above_limit_ns") or 0.0
-            if k.get("force_at_detection_n") is not None:
-                at_detection.append(k["force_at_detection_n"])
-            if k.get("peak_after_detection_n") is not None:
-                after.append(k["peak_after_detection_n"])
+            for name, (values, where) in series.items():
+                if k.get(name) is not None:
+                    values.append(k[name])
+                    where.append(e)
             time_above.append(k.get("time_above_limit_s") or 0.0)
             impulse.append(k.get("impulse_above_limit_ns") or 0.0)
+            episode.append(e)
     W = data.weights
-    draws = 1.0 - stats.ratio(W, closed_excess, open_excess)
-    return {
-        "safety_score": _point(1.0 - _safe(closed_excess.sum(), open_excess.sum()), draws),
+    draws = {"safety_score": 1.0 - stats.ratio(W, closed_excess, open_excess)}
+    out = {
+        "safety_score": _point(1.0 - _safe(closed_excess.sum(), open_excess.sum()), draws["safety_score"]),
         "quasi_static_collisions": len(time_above),
-        "force_at_detection_n_median": float(np.median(at_detection)) if at_detection else math.nan,
-        "peak_after_detection_n_median": float(np.median(after)) if after else math.nan,
-        "time_above_limit_s_mean": float(np.mean(time_above)) if time_above else math.nan,
-        "impulse_above_limit_ns_mean": float(np.mean(impulse)) if impulse else math.nan,
-        "open_impulse_above_limit_ns_total": float(open_excess.sum()),
-        "draws": {"safety_score": draws},
     }
+    for name, (values, where) in series.items():
+        draws[f"{name}_median"] = stats.weighted_median(W, np.array(values), np.array(where, dtype=int))
+        out[f"{name}_median"] = _point(
+            float(np.median(values)) if values else math.nan, draws[f"{name}_median"]
+        )
+    for name, values in (("time_above_limit_s", time_above), ("impulse_above_limit_ns", impulse)):
+        per_episode = np.bincount(np.array(episode, dtype=int), weights=values, minlength=E)
+        count = np.bincount(np.array(episode, dtype=int), minlength=E).astype(float)
+        draws[f"{name}_mean"] = stats.ratio(W, per_episode, count)
+        out[f"{name}_mean"] = _point(float(np.mean(values)) if values else math.nan, draws[f"{name}_mean"])
+    out["open_impulse_above_limit_ns_total"] = float(open_excess.sum())
+    out["draws"] = draws
+    return out
+
+
+def reaction_harm(data: SuiteData) -> list[dict]:
+    """`harm` of every detector x reaction the rows were scored with (`reactions_of`), each with the paired
+    bootstrap interval of its safety score minus the default reaction's (same detector, same episodes)."""
+    table = []
+    for detector in data.detectors:
+        base = harm(data, detector)
+        for reaction in reactions_of(data):
+            h = harm(data, detector, reaction)
+            draws = h.pop("draws")
+            entry: dict = {"detector": detector, "reaction": reaction}
+            for name, value in h.items():
+                if isinstance(value, dict):
+                    entry[name], entry[f"{name}_ci"] = value["value"], value["ci"]
+                else:
+                    entry[name] = value
+            entry["safety_score_vs_default_ci"] = stats.paired_difference(
+                draws["safety_score"], base["draws"]["safety_score"]
+            )
+            table.append(entry)
+    return table
 
 
 def counts(data: SuiteData) -> dict:

@@ -55,6 +55,24 @@ class Scenario:
         return asdict(self)
 
 
+BENCH_CONTACT_RATE = 1.0
+"""Contacts per second of free time in benchmark episodes (presets with a fixed schedule keep theirs); the
+first contact of an episode is certain, between 0.5 s and 1.0 s."""
+
+
+def contact_spec(name: str):
+    """The `bdob_gym.contacts.ContactSpec` of a scenario's contact preset ``name``, at the benchmark's
+    contact rate."""
+    import dataclasses
+
+    from bdob_gym.contacts import preset as contact_preset
+
+    spec = contact_preset(name)
+    if spec.onsets is None and spec.rate_per_s > 0:
+        spec = dataclasses.replace(spec, rate_per_s=BENCH_CONTACT_RATE, separation_s=0.8, first_jitter_s=0.5)
+    return spec
+
+
 SPLITS = ("test", "val")
 CLOSED_LOOP = ("all", "quasi_static")
 """Values of `Suite.closed_loop`."""
@@ -383,6 +401,40 @@ def smoke() -> Suite:
     return SMOKE.suite()
 
 
+def _reactions_v1_tests(robot: str, seed_names: SeedNames = None) -> list[Scenario]:
+    common = ([robot], [_task(robot)], ["normal"], ["moderate"], ["realistic"])
+    tests = _grid(*common, ["quasi_static"], 4.0, [1, 2, 3], repeats=3, seed_names=seed_names)
+    tests += _grid(*common, ["off"], 30.0, [1, 2, 3], seed_names=seed_names)
+    tests += _grid(*common, ["quasi_static"], 4.0, [101], split="val", seed_names=seed_names)
+    tests += _grid(*common, ["off"], 30.0, [101], split="val", seed_names=seed_names)
+    return tests
+
+
+REACTIONS_V1 = Template(
+    "reactions-v1",
+    "1",
+    ("keti7", "panda", "iiwa"),
+    _reactions_v1_tests,
+    "For detector x reaction (bench --reactions): keti7, panda and iiwa, moderate model error, realistic "
+    "sensors, pushes and clamps (4 s episodes, 3 per physical robot) on 3 test physical robots and 1 "
+    "validation physical robot each, calibrated on 20 s of their own collision-free motion, with 30 s of "
+    "collision-free motion each",
+    "For detector x reaction (bench --reactions), on {robot}: moderate model error, realistic sensors, "
+    "pushes and clamps (4 s episodes, 3 per physical robot) on 3 test physical robots and 1 validation "
+    "physical robot, calibrated on 20 s of their own collision-free motion, with 30 s of collision-free "
+    "motion each",
+    calibration_episodes=1,
+    calibration_s=20.0,
+    closed_loop="quasi_static",
+)
+
+
+def reactions_v1() -> Suite:
+    """The suite of the reactions section (`bdob-gym bench --suite reactions-v1 --reactions ...`): pushes
+    and clamps on three arms, closed loop on every test episode with one."""
+    return REACTIONS_V1.suite()
+
+
 def robosuite_v0() -> Suite:
     """robosuite's Lift, Stack and Door with Panda and UR5e (robosuite's OSC controller, its gripper in the
     nominal model), moderate model error, realistic sensors, transient contacts; recorded at robosuite's
@@ -407,9 +459,10 @@ SUITES = {
     "standard-v1": standard_v1,
     "standard-v0": standard_v0,
     "smoke": smoke,
+    "reactions-v1": reactions_v1,
     "robosuite-v0": robosuite_v0,
 }
-TEMPLATES = {t.name: t for t in (QUICK, SMOKE, STANDARD_V0, STANDARD_V1)}
+TEMPLATES = {t.name: t for t in (QUICK, SMOKE, STANDARD_V0, STANDARD_V1, REACTIONS_V1)}
 """The suites that apply to any arm (`for_robot`); ``paper`` is the paper's two arms, ``robosuite-v0``
 robosuite's tasks."""
 SUITE_FILE_SUFFIXES = (".toml", ".json")

@@ -78,6 +78,8 @@ class Reaction:
     """
 
     name: ClassVar[str] = "reaction"
+    follows_estimate: ClassVar[bool] = False
+    """Whether the law reads the detector's estimate (then a closed loop must run the detector online)."""
 
     @dataclass(frozen=True)
     class Params:

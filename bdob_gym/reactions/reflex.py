@@ -40,6 +40,7 @@ class Reflex(Reaction):
     """
 
     name = "reflex"
+    follows_estimate = True
 
     @dataclass(frozen=True)
     class Params:

@@ -39,6 +39,7 @@ class Retreat(Reaction):
     """
 
     name = "retreat"
+    follows_estimate = True
 
     @dataclass(frozen=True)
     class Params:
