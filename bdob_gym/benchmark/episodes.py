@@ -338,19 +338,17 @@ class _Follower:
     per-joint estimate there (`DetectorPolicy.estimate`), or None."""
 
     def __init__(self, detector: Detector) -> None:
-        self.detector, self.at = detector, None
+        self.detector, self.at, self.last = detector, None, None
 
     def estimate(self, rec: _Recorder, k: int) -> np.ndarray | None:
         det, a = self.detector, rec.arrays
         if self.at is None:
-            det.reset(rec.t[0], a["q"][0], a["dq"][0], a["tau"][0])
+            self.last = det.reset(rec.t[0], a["q"][0], a["dq"][0], a["tau"][0])
             self.at = 0
-        out = None
         for j in range(self.at + 1, k + 1):
-            out = det.update(rec.t[j], a["q"][j], a["dq"][j], a["tau"][j], a["tau_cmd"][j])
+            self.last = det.update(rec.t[j], a["q"][j], a["dq"][j], a["tau"][j], a["tau_cmd"][j])
         self.at = max(self.at, k)
-        signal = None if out is None else np.asarray(out.signal, dtype=float)
-        return signal if signal is not None and signal.shape == (det.robot.dof,) else None
+        return self.last.joint_estimate(det.robot.dof)
 
 
 def closed_loop(

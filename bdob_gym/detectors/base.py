@@ -54,6 +54,13 @@ class DetectorOutput(NamedTuple):
     level: int = 0
     fault: str | None = None
 
+    def joint_estimate(self, dof: int) -> np.ndarray | None:
+        """The signal as an estimate of the external torque per joint (N m) when it has one value per
+        joint of a ``dof``-joint arm, else None (a scalar detector): what a stop reaction that follows
+        the estimate reads."""
+        signal = np.asarray(self.signal, dtype=float)
+        return signal if signal.shape == (dof,) else None
+
 
 @dataclass(frozen=True)
 class StopRule:

@@ -38,10 +38,7 @@ class DetectorPolicy:
     def estimate(self) -> np.ndarray | None:
         """The detector's last signal when it is one estimate per joint (N m), else None (a scalar
         detector, or before `reset`)."""
-        if self.last is None:
-            return None
-        signal = np.asarray(self.last.signal, dtype=float)
-        return signal if signal.shape == (self.detector.robot.dof,) else None
+        return None if self.last is None else self.last.joint_estimate(self.detector.robot.dof)
 
     def _act(self) -> int:
         self.stopped = self.stopped or bool(self.last.alarm)

@@ -15,6 +15,7 @@ from bdob_gym import contacts as contacts_mod
 from bdob_gym.contacts import ContactDriver, ContactSpec
 from bdob_gym.envs.ledger import SafetyLedger
 from bdob_gym.envs.rendering import ArmRenderer, check_render_mode
+from bdob_gym.reactions import Reaction
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
 from bdob_gym.simulation import ArmSimulation, Signals
@@ -132,6 +133,7 @@ class ReachEnv(gym.Env):
         success_bonus: float = 1.0,
         false_stop_window_s: float = 0.1,
         integrator: str = "Euler",
+        reaction: str | Reaction = "brake_hold",
         render_mode: str | None = None,
         render_size: tuple[int, int] = (320, 240),
     ) -> None:
@@ -155,7 +157,9 @@ class ReachEnv(gym.Env):
         self.false_stop_window_s = float(false_stop_window_s)
         self.render_size = check_render_mode(render_mode, render_size)
         self.render_mode = render_mode
-        self.sim = ArmSimulation(self.robot, model_error=model_error, sensors=sensors, integrator=integrator)
+        self.sim = ArmSimulation(
+            self.robot, model_error=model_error, sensors=sensors, integrator=integrator, reaction=reaction
+        )
         self.driver = ContactDriver(self.sim.plant)
         self.ledger = SafetyLedger(self.driver, self.false_stop_window_s)
         # acceleration limits of the velocity interface: full speed within ramp_time_s, and at most the
@@ -247,7 +251,10 @@ class ReachEnv(gym.Env):
             if alarm:
                 self._stop_until = t + self.hold_s
                 ledger.stop(t, touching=plant.peak_contact_force > 0)
-            self._sample = sim.step(stop=alarm or stopping)
+            # a reaction that follows the detector's estimate gets the monitor's latest (None without one)
+            self._sample = sim.step(
+                stop=alarm or stopping, estimate=getattr(self.stop_monitor, "estimate", None)
+            )
             if self.stop_monitor is not None:
                 self._alarm = self.stop_monitor(self._sample.signals)
             driver.after_step(self._sample.signals.t)

@@ -39,6 +39,12 @@ class DetectorMonitor:
         self.faults += bool(self.last.fault)
         return bool(self.last.alarm)
 
+    @property
+    def estimate(self) -> np.ndarray | None:
+        """The detector's latest per-joint external-torque estimate (N m), for a stop reaction that
+        follows it; None for a scalar detector or before the first sample."""
+        return None if self.last is None else self.last.joint_estimate(self.detector.robot.dof)
+
 
 @dataclass
 class SignalRecorder:

@@ -46,6 +46,9 @@ def add_parsers(sub: argparse._SubParsersAction, **parser_kwargs) -> None:
     )
     train.add_argument("--hold-s", type=float, default=0.5, help="stop hold before control returns, s")
     train.add_argument(
+        "--reaction", default=None, help="stop reaction (see bdob-gym list; default the env's, brake_hold)"
+    )
+    train.add_argument(
         "--env-kwargs", help="JSON object of environment arguments, e.g. '{\"contacts\": 0.2}'"
     )
     train.add_argument(
@@ -76,6 +79,12 @@ def add_parsers(sub: argparse._SubParsersAction, **parser_kwargs) -> None:
         "--detector", default="trained", help="safety stop: trained (the run's), none, or a detector name"
     )
     evaluate.add_argument("--env-kwargs", help="JSON object overriding the run's environment arguments")
+    evaluate.add_argument(
+        "--reactions",
+        default=None,
+        help="evaluate under each of these stop reactions, comma-separated (default: the run's); the "
+        "summary then has one entry per reaction",
+    )
     evaluate.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
     evaluate.add_argument("--strip", help="write an image strip (PNG) of the first episode here")
     evaluate.add_argument("--gif", help="write an animated GIF of the first episode here")
@@ -93,6 +102,8 @@ def run(args: argparse.Namespace) -> None:
     from bdob_gym.rl.checks import require_rl_extra
 
     env_kwargs = json_object(args.env_kwargs, "--env-kwargs")
+    if args.command == "train" and args.reaction is not None:
+        env_kwargs = _with_reaction(env_kwargs, args.reaction, "--reaction")
     if args.command == "train":
         algo_kwargs = json_object(args.algo_kwargs, "--algo-kwargs")
         require_rl_extra("bdob-gym train", tensorboard=True)
@@ -102,6 +113,26 @@ def run(args: argparse.Namespace) -> None:
             _out_file(getattr(args, flag), f"--{flag}")
         require_rl_extra("bdob-gym evaluate")
         _evaluate(args, env_kwargs)
+
+
+def _with_reaction(env_kwargs: dict, reaction: str, flag: str) -> dict:
+    """``env_kwargs`` with the stop reaction ``reaction`` (checked now: an unknown name fails before
+    anything starts); a different one in ``--env-kwargs`` is a conflict."""
+    from bdob_gym import reactions
+
+    reactions.reaction_class(reaction)
+    if env_kwargs.get("reaction", reaction) != reaction:
+        raise ValueError(f"{flag} {reaction} conflicts with --env-kwargs reaction {env_kwargs['reaction']!r}")
+    return {**env_kwargs, "reaction": reaction}
+
+
+def _reaction_names(text: str | None) -> list[str | None]:
+    if text is None:
+        return [None]
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise ValueError("--reactions names no reaction")
+    return names
 
 
 def _train(args: argparse.Namespace, env_kwargs: dict, algo_kwargs: dict) -> None:
@@ -150,21 +181,32 @@ def _evaluate(args: argparse.Namespace, env_kwargs: dict) -> None:
     if not model.is_file():
         raise ValueError(f"model {args.model} does not exist (give a model .zip or a run folder)")
     progress = not args.quiet
-    saved = load_saved(
-        model,
-        detector=args.detector,
-        env_kwargs=env_kwargs,
-        deterministic=not args.stochastic,
-        progress=progress,
-        env_kwargs_name="--env-kwargs",
-    )
-    env = saved.make_env()
-    try:
-        rows = run_episodes(saved.policy, env, args.episodes, args.seed, progress=progress)
-    finally:
-        env.close()
+    reaction_names = _reaction_names(args.reactions)
+    by_reaction: dict[str, tuple] = {}
+    for reaction in reaction_names:
+        kwargs = env_kwargs if reaction is None else _with_reaction(env_kwargs, reaction, "--reactions")
+        saved = load_saved(
+            model,
+            detector=args.detector,
+            env_kwargs=kwargs,
+            deterministic=not args.stochastic,
+            progress=progress,
+            env_kwargs_name="--env-kwargs",
+        )
+        env = saved.make_env()
+        try:
+            reaction_rows = run_episodes(saved.policy, env, args.episodes, args.seed, progress=progress)
+        finally:
+            env.close()
+        by_reaction[reaction or "run"] = (saved, reaction_rows)
     # the numbers first: a failure while rendering must not lose them
-    summary = saved.summary(rows)
+    if args.reactions is None:
+        saved, rows = by_reaction["run"]
+        summary = saved.summary(rows)
+    else:
+        summary = {name: s.summary(r) for name, (s, r) in by_reaction.items()}
+        rows = [{"reaction": name, **row} for name, (_, r) in by_reaction.items() for row in r]
+        saved = by_reaction[reaction_names[0]][0]
     text = json.dumps(json_ready(summary), indent=1, allow_nan=False)
     if args.json:
         Path(args.json).write_text(text)
