@@ -296,7 +296,7 @@ def _run(args) -> int:
     elif args.command == "score":
         _score(args)
     elif args.command == "reproduce":
-        from bdob_gym.reproduce import reproduce
+        from bdob_gym.paper.reproduce import reproduce
 
         out = _out_folder(args.out)
         reproduce(out, quick=args.quick, progress=not args.quiet)

@@ -133,7 +133,7 @@ def test_the_compact_table_fits_a_terminal_and_names_the_full_one():
 
 
 def test_reproduce_prints_a_line_per_stage(capsys):
-    from bdob_gym.reproduce import _Stages
+    from bdob_gym.paper.reproduce import _Stages
 
     stage = _Stages(3, enabled=True)
     stage("first")

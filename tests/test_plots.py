@@ -9,8 +9,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from bdob_gym import ablation_report, reproduce
 from bdob_gym.benchmark import plots
+from bdob_gym.paper import ablation_report, reproduce
 from bdob_gym.rl import evaluate as rl_evaluate
 
 NAMES = ["fixed_band_dob", "rob", "bdob", "dob", "energy", "torque_threshold"]

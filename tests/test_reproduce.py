@@ -6,8 +6,8 @@ from functools import lru_cache
 
 import pytest
 
-from bdob_gym import ablation, ablation_report, diagnosis
 from bdob_gym.cli import main
+from bdob_gym.paper import ablation, ablation_report, diagnosis
 
 
 @pytest.fixture(scope="module")

@@ -60,7 +60,6 @@ class DOB(Detector):
         n = self.robot.dof
         self.filter = LowPass1(checks.per_joint("gain", self.params.gain, n), self.params.discretisation)
         self.increment = Increment("dob", diagonal_inertia(self, self.params.inertia))
-        self.d = np.zeros(n)
 
     @property
     def warmup_s(self) -> float:

@@ -43,7 +43,6 @@ class ROB(Detector):
         gain = checks.per_joint("gain", self.params.gain, self.robot.dof)
         self.filter = LowPass1(gain, self.params.discretisation)
         self.increment = Increment("momentum", np.zeros(self.robot.dof))
-        self.r = np.zeros(self.robot.dof)
 
     @property
     def warmup_s(self) -> float:

@@ -5,8 +5,8 @@ each number beside the paper's, with the targets checked and said plainly when m
     bdob-gym reproduce --quick --out runs/repro       (CI-sized: fewer seeds and cycles)
 
 Writes ``paper.json`` (every measured number), ``REPRODUCTION.md`` (the table: paper, ours, target, met;
-the measured reasons of every target missed, `bdob_gym.diagnosis`; the ablation of item 5,
-`bdob_gym.ablation`) and PNG figures (``fig2_simulation.png``, ``fig5_experiment.png``,
+the measured reasons of every target missed, `bdob_gym.paper.diagnosis`; the ablation of item 5,
+`bdob_gym.paper.ablation`) and PNG figures (``fig2_simulation.png``, ``fig5_experiment.png``,
 ``table1_spectrum.png``, ``ablation_sweeps.png``, ``ablation_tradeoff.png``).
 """
 
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bdob_gym import ablation, ablation_report, analysis, detectors, diagnosis
+from bdob_gym import analysis, detectors
 from bdob_gym.benchmark.episodes import Episode, run_env
 from bdob_gym.benchmark.runner import write_atomic
 from bdob_gym.contacts import ContactSpec
@@ -27,6 +27,7 @@ from bdob_gym.detectors import StopRule
 from bdob_gym.envs.policy import DetectorPolicy
 from bdob_gym.envs.stop_signal import StopSignalEnv
 from bdob_gym.nominal import NominalModel
+from bdob_gym.paper import ablation, ablation_report, diagnosis
 from bdob_gym.robots import catalogue
 
 PAPER_SIM_THRESHOLDS = (0.02, 0.01)  # N m, joint 1 and 2 (paper section 4.1)

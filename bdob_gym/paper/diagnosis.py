@@ -1,4 +1,4 @@
-"""Measurements that explain where the reproduction misses the paper (`bdob_gym.reproduce`): each
+"""Measurements that explain where the reproduction misses the paper (`bdob_gym.paper.reproduce`): each
 function reruns one case with one physical cause changed and reports the numbers the explanation rests on.
 
 Simulation case (planar2 holding home with a 5 kg payload the model lacks, a contact on link 1):
@@ -117,7 +117,7 @@ def simulation_gap(
     omegas: tuple[float, ...] = (30.0, 100.0),
     U_values: tuple[float, ...] = (2.0, 20.0, 100.0),
 ) -> dict:
-    """The simulation case (as `bdob_gym.reproduce.simulation_case`) at controller bandwidths ``omegas``
+    """The simulation case (as `bdob_gym.paper.reproduce.simulation_case`) at controller bandwidths ``omegas``
     (rad/s; the first is the catalogue's default) and BdDOB corners at standstill ``U_values`` (rad/s; the
     first is the default)."""
     if not seeds:
@@ -201,7 +201,7 @@ def _exp_episode(robot, nominal, error, sensor_spec, plant: int, cycles: int) ->
 
 
 def experiment_gap(plants: list[int], cycles: int = 2) -> dict:
-    """The experiment case's collision-free cycles (as `bdob_gym.reproduce.experiment_case`, same robots
+    """The experiment case's collision-free cycles (as `bdob_gym.paper.reproduce.experiment_case`, same robots
     and seeds) with the sensor noise and the model error changed one at a time."""
     if not plants:
         raise ValueError("plants must not be empty")

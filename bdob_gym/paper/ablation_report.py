@@ -1,26 +1,14 @@
-"""Findings, tables and plots of the ablation (`bdob_gym.ablation`): where the paper's choice sits, what
+"""Findings, tables and plots of the ablation (`bdob_gym.paper.ablation`): where the paper's choice sits, what
 beats it by more than the data resolve, the REPRODUCTION.md section and ``ablation_sweeps.png`` /
-``ablation_tradeoff.png``. Pure functions of the rows `bdob_gym.ablation.run` returns."""
+``ablation_tradeoff.png``. Pure functions of the rows `bdob_gym.paper.ablation.run` returns."""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 
-from bdob_gym.ablation import DISTAL_LINKS, TRADEOFF_SCALES, Dataset
-
-
-def _key(row: dict) -> tuple:
-    """Benchmark order: higher detection rate, then fewer false alarms per hour, then shorter delay."""
-    fa = row["false_alarms_per_hour"]
-    delay = row["delay_ms_median"]
-    return (
-        -(row["detection_rate"] or 0.0),
-        fa if fa is not None else math.inf,
-        delay if delay is not None else math.inf,
-    )
+from bdob_gym.paper.ablation import DISTAL_LINKS, TRADEOFF_SCALES, Dataset
 
 
 def paper_row(rows: list[dict], robot: str) -> dict:

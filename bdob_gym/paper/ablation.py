@@ -24,8 +24,8 @@ median and 95th-percentile delay from the first touch, ROC AUC. Closed-loop forc
 simulation per variant and are left out (open-loop replay only). The false-alarm / delay trade-off is the
 same scoring at the threshold scales ``TRADEOFF_SCALES`` x the calibrated thresholds.
 
-`record` records, `run` scores; `bdob_gym.ablation_report` renders the result (both used by
-`bdob_gym.reproduce`).
+`record` records, `run` scores; `bdob_gym.paper.ablation_report` renders the result (both used by
+`bdob_gym.paper.reproduce`).
 """
 
 from __future__ import annotations
