@@ -245,3 +245,23 @@ def test_runner_scores_a_robosuite_scenario(tmp_path):
     row = rows[0]
     assert row["samples"] == 750 and len(row["thresholds"]) == 7
     assert row["collisions"] and "closed" in row
+
+
+def test_the_stop_runs_the_chosen_reaction_fed_the_estimate():
+    """``reaction="reflex"``: a stop (here a detector with thresholds below the model error's residual)
+    starts the reflex, which reads the detector's per-joint estimate."""
+    from bdob_gym.reactions.reflex import Reflex
+
+    env = brs.RobosuiteEnv(
+        "Lift", "Panda", detector="rob", thresholds=1e-6, contacts="off", reaction="reflex"
+    )
+    try:
+        env.reset(seed=0)
+        info = env.step(np.zeros(env.action_space.shape, dtype=np.float32))[-1]
+        assert info["stop_time"] is not None and isinstance(env.controller.active, Reflex)
+        estimate = env.reaction_estimate
+        assert estimate is not None and estimate.shape == (env.robot.dof,)
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="unknown reaction name 'hover'"):
+        brs.RobosuiteEnv("Lift", "Panda", contacts="off", reaction="hover")

@@ -101,7 +101,8 @@ class RobosuiteEnv(gym.Env):
     ``task``, ``robot``, ``controller``, ``detector`` (a detector name, a `Detector` for this robot, or
     None), ``thresholds`` (per joint, N m, or a scalar; for a detector given by name), ``detector_params``
     (its ``Params`` fields), ``contacts`` (preset, `ContactSpec`, or a rate per second), ``model_error``,
-    ``sensors``, ``stop_time_s``, ``hold_after_stop_s``, ``false_stop_window_s``, ``control_freq``,
+    ``sensors``, ``stop_time_s``, ``hold_after_stop_s``, ``false_stop_window_s``, ``reaction`` (the stop
+    reaction, a `bdob_gym.reactions` name, fed the detector's estimate), ``control_freq``,
     ``reward_shaping``, ``default_steps`` (the horizon when no time limit is registered),
     ``robosuite_kwargs`` (more keyword arguments of the robosuite task).
 
@@ -126,6 +127,7 @@ class RobosuiteEnv(gym.Env):
         stop_time_s: float = 0.2,
         hold_after_stop_s: float = 0.5,
         false_stop_window_s: float = 0.1,
+        reaction: str = "brake_hold",
         control_freq: float = 20.0,
         reward_shaping: bool = True,
         default_steps: int = DEFAULT_STEPS,
@@ -144,6 +146,7 @@ class RobosuiteEnv(gym.Env):
             stop_time_s=stop_time_s,
             hold_after_stop_s=hold_after_stop_s,
             false_stop_window_s=false_stop_window_s,
+            reaction=reaction,
             control_freq=control_freq,
             reward_shaping=reward_shaping,
             default_steps=default_steps,
@@ -230,6 +233,7 @@ class RobosuiteEnv(gym.Env):
             # the stop loop's bandwidth scaled to the physics step (0.1 / dt: well-damped discrete poles)
             gains=ControllerGains(stop_omega_n=0.1 / self.physics_dt),
             stop_time_s=stop_time_s,
+            reaction=reaction,
         )
         self.detector = self._detector(detector, thresholds, detector_params)
         self._shared_terms = self.detector is not None and self.detector.nominal is self.nominal
@@ -328,6 +332,7 @@ class RobosuiteEnv(gym.Env):
         self._force = np.zeros(3)
         self._alarm = False
         self._signal = None
+        self._out = None
         self.events = self.contact_spec.schedule(contact_rng, horizon_s, self.driver.links)
         self.driver.start(self.events)
         self._next_onset = self.driver.events[0].onset if self.driver.events else math.inf
@@ -336,7 +341,7 @@ class RobosuiteEnv(gym.Env):
         if self.detector is not None:
             s = self._last
             out = self.detector.reset(s[0], s[1], s[2], s[3], terms=terms if self._shared_terms else None)
-            self._alarm, self._signal = bool(out.alarm), out.signal
+            self._alarm, self._signal, self._out = bool(out.alarm), out.signal, out
         self._ready = True
         return self._flatten(obs), self._info()
 
@@ -385,7 +390,7 @@ class RobosuiteEnv(gym.Env):
                 out = self.detector.update(
                     t, s[1], s[2], s[3], s[4], terms=terms if self._shared_terms else None
                 )
-                self._alarm, self._signal = bool(out.alarm), out.signal
+                self._alarm, self._signal, self._out = bool(out.alarm), out.signal, out
         driver = self.driver
         if driver.active is not None or t >= self._next_onset:  # else the timeline has nothing to do
             driver.before_step(t)
@@ -394,7 +399,7 @@ class RobosuiteEnv(gym.Env):
         if self._alarm and not controller.stopped:
             if terms is None:
                 terms = self._read(t)
-            controller.stop(t, terms)
+            controller.stop(t, terms, self.reaction_estimate)
             self.stop_time = t
             self.ledger.stop(t, touching=self._touching)
         robosuite_pre_action(action, policy_step)
@@ -402,7 +407,7 @@ class RobosuiteEnv(gym.Env):
         if controller.stopped:
             if terms is None:
                 terms = self._read(t)
-            data.ctrl[self._ctrl_ids] = controller.torque(t, terms)
+            data.ctrl[self._ctrl_ids] = controller.torque(t, terms, self.reaction_estimate)
         # robosuite clips its command to the actuators' ctrlrange (the robot's torque limits) and the stop
         # reaction to tau_max: the command is the joint torque that acts
         self._tau_cmd = self._tau_J = data.ctrl[self._ctrl_span].copy()
@@ -418,6 +423,11 @@ class RobosuiteEnv(gym.Env):
             )
         plant._fresh = False
         self._pending = True
+
+    @property
+    def reaction_estimate(self) -> np.ndarray | None:
+        """The detector's latest per-joint estimate (N m), for a reaction that follows it, else None."""
+        return None if self._out is None else self._out.joint_estimate(self.robot.dof)
 
     def _after_substep(self) -> None:
         self._pending = False
