@@ -168,6 +168,22 @@ class Plant:
     def time(self) -> float:
         return float(self.data.time)
 
+    def restart_friction(self) -> None:
+        """The next `apply_coulomb` uses the current speed (after a reset of the state from outside, when
+        the last acceleration is not the arm's own)."""
+        self._fresh = True
+
+    def apply_coulomb(self, h: float) -> None:
+        """Set the applied Coulomb friction for one physics step of ``h`` s from outside this class's own
+        stepping (a host simulator that calls ``mj_step`` itself: robosuite): the law of `step`, at the
+        step's midpoint speed, ``-F_c tanh((q' + h/2 q'') / v_eps)``."""
+        if not np.any(self.coulomb):
+            self._applied[:] = 0.0
+        else:
+            factor = 0.0 if self._fresh else 0.5 * h / COULOMB_VELOCITY
+            coulomb_midpoint(self._qvel, self._qacc, factor, COULOMB_VELOCITY, -self.coulomb, self._applied)
+        self._fresh = False
+
     def step(self, tau_cmd: np.ndarray, n_substeps: int) -> np.ndarray:
         """Apply ``tau_cmd`` (N m, clipped to the torque limits) for ``n_substeps`` physics steps.
 

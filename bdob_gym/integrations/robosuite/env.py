@@ -43,9 +43,9 @@ from bdob_gym.envs.ledger import SafetyLedger
 from bdob_gym.integrations.robosuite import model as rs_model
 from bdob_gym.integrations.robosuite.task import controller_config, isolated_global_numpy, task_class
 from bdob_gym.model_error import ModelErrorSpec
-from bdob_gym.nominal import COULOMB_VELOCITY, NominalModel
+from bdob_gym.nominal import NominalModel
 from bdob_gym.plant import Plant
-from bdob_gym.plant_kernels import all_finite, coulomb_midpoint
+from bdob_gym.plant_kernels import all_finite
 from bdob_gym.robots import catalogue
 from bdob_gym.sensors import Sensors, SensorSpec
 
@@ -315,10 +315,8 @@ class RobosuiteEnv(gym.Env):
         horizon_s = self.horizon_steps * self.control_dt
         self.sensors.reset(sensor_rng, horizon_s + self.control_dt, instance_rng)
         self.controller.reset()
-        self.plant._fresh = True
+        self.plant.restart_friction()
         self.plant.peak_contact_force = 0.0
-        self._neg_coulomb = -self.plant.coulomb if self.plant.coulomb.any() else None
-        self._midpoint = 0.5 * self.physics_dt / COULOMB_VELOCITY
         self.touches: dict[int, list] = {}  # id(ActiveContact) -> [contact, first touch, last touch, peak]
         data = self.plant.data
         # The arm starts at rest: the torque that held it before t_0 is the true gravity torque.
@@ -411,17 +409,7 @@ class RobosuiteEnv(gym.Env):
         # robosuite clips its command to the actuators' ctrlrange (the robot's torque limits) and the stop
         # reaction to tau_max: the command is the joint torque that acts
         self._tau_cmd = self._tau_J = data.ctrl[self._ctrl_span].copy()
-        plant = self.plant
-        if self._neg_coulomb is not None:
-            coulomb_midpoint(
-                plant._qvel,
-                plant._qacc,
-                0.0 if plant._fresh else self._midpoint,
-                COULOMB_VELOCITY,
-                self._neg_coulomb,
-                plant._applied,
-            )
-        plant._fresh = False
+        self.plant.apply_coulomb(self.physics_dt)
         self._pending = True
 
     @property
