@@ -58,6 +58,13 @@ def test_reproduce_quick_targets(quick):
     assert exp["first_collision_detected_runs"] > 0 and exp["detected_not_stopped_runs"] == 0
     assert exp["stop_delay_ms_median"] < 50
     assert "**Stop on detection.**" in text
+    # the stop-on-detection row with each reaction (the quick variant: brake_hold and reflex)
+    by = exp["first_collision_peak_n_by_reaction"]
+    assert set(by) == {"brake_hold", "reflex"} and all(v["runs"] > 0 for v in by.values())
+    assert by["brake_hold"]["median"] == pytest.approx(exp["first_collision_peak_n_median_open_closed"][1])
+    assert any(
+        t["quantity"].startswith("Exp: stop on detection with each reaction") for t in result["targets"]
+    )
     text = (out / "REPRODUCTION.md").read_text()
     # every target missed has its measured explanation
     missed = [t["quantity"] for t in result["targets"] if not t["met"]]

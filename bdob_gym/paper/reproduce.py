@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bdob_gym import analysis, detectors
+from bdob_gym import analysis, detectors, reactions
 from bdob_gym.benchmark.episodes import Episode, run_env
 from bdob_gym.benchmark.runner import write_atomic
 from bdob_gym.contacts import ContactSpec
@@ -85,8 +85,13 @@ def simulation_case(seeds: list[int]) -> tuple[dict, list]:
 
 # -- experiment case (section 4.2, Figs. 3-5, Table 2) --------------------------------------------------
 def experiment_case(
-    robots_instances: list[int], free_cycles: int, collisions_per_robot: int
+    robots_instances: list[int],
+    free_cycles: int,
+    collisions_per_robot: int,
+    reaction_names: tuple[str, ...] | None = None,
 ) -> tuple[dict, list]:
+    """The paper's experiment case (keti7 on its cycle); ``reaction_names``: the stop reactions the
+    stop-on-detection row runs (default every one, `bdob_gym.reactions.names`)."""
     robot = catalogue.make("keti7")
     nominal = NominalModel(robot)
     cycle_s = 4.0
@@ -121,6 +126,7 @@ def experiment_case(
     figure = None
     # closed loop: stop delay from the first collision (ms); its (open, closed, limit) force, N
     stops, forces, first_detected, detected_not_stopped = [], [], 0, 0
+    by_reaction: dict[str, list[float]] = {}  # reaction -> the first collision's peak force per run, N
     for plant in robots_instances:
         calib = _record(free_env, seed=10_000 + plant, plant_seed=plant)
         test = _record(free_env, seed=20_000 + plant, plant_seed=plant)
@@ -185,6 +191,20 @@ def experiment_case(
                 detected_not_stopped += not stopped
             if closed_first is not None:
                 forces.append((first.peak_force, closed_first.peak_force, first.limit))
+            # the same stop with every other reaction (item 5 of the reactions issue), fed BdDOB's estimate
+            for name in reaction_names or reactions.names():
+                if name == reactions.DEFAULT:
+                    peak = None if closed_first is None else closed_first.peak_force
+                else:
+                    hit_env.sim.controller.set_reaction(name)
+                    stopper = detectors.make(
+                        "bdob", robot, nominal=nominal, stop=StopRule(thresholds=rule.thresholds)
+                    )
+                    other = run_env(hit_env, 30_000 + 100 * plant + k, plant, policy=DetectorPolicy(stopper))
+                    hit_env.sim.controller.set_reaction(reactions.DEFAULT)
+                    peak = next((c.peak_force for c in other.contacts if c.collision), None)
+                if peak is not None:
+                    by_reaction.setdefault(name, []).append(peak)
             if figure is None:
                 rob_sig = detectors.make("rob", robot, nominal=nominal).evaluate(run.recording).signal
                 figure = [t, run.recording.tau, rob_sig, out.signal, rule.thresholds, hits[0]]
@@ -219,8 +239,20 @@ def experiment_case(
         ],
         "standstill_offset_rob_nm": standstill[0],
         "standstill_offset_bdob_nm": standstill[1],
+        "first_collision_peak_n_no_stop": _median_ci([f[0] for f in forces]),
+        "first_collision_peak_n_by_reaction": {name: _median_ci(v) for name, v in by_reaction.items()},
     }
     return result, figure
+
+
+def _median_ci(values: list[float], draws: int = 2000, seed: int = 0) -> dict:
+    """Median of ``values`` with a 95 % percentile-bootstrap interval over the runs (seeded)."""
+    if not values:
+        return {"median": None, "ci": [None, None], "runs": 0}
+    v = np.asarray(values, dtype=float)
+    medians = np.median(np.random.default_rng(seed).choice(v, size=(draws, len(v))), axis=1)
+    low, high = np.percentile(medians, [2.5, 97.5])
+    return {"median": float(np.median(v)), "ci": [float(low), float(high)], "runs": len(v)}
 
 
 def _events(t: np.ndarray, alarm: np.ndarray) -> int:
@@ -344,6 +376,7 @@ def _targets(sim: dict, exp: dict, min_collisions: int = 20) -> list[tuple[str, 
             "every run whose first collision is detected stops",
             exp["first_collision_detected_runs"] > 0 and exp["detected_not_stopped_runs"] == 0,
         ),
+        _reaction_target(exp),
         (
             "Exp: model-error effect removed by BdDOB (RMS, vs ROB)",
             "~90 %",
@@ -462,6 +495,32 @@ ABLATION_QUICK = {"plants": 1, "calibration_episodes": 1, "test_episodes": 1, "d
 ABLATION_ROBOTS = ("keti7", "panda")  # the paper's arm and one robosuite arm
 
 
+def _fmt_median(entry: dict) -> str:
+    if entry["median"] is None:
+        return "-"
+    low, high = entry["ci"]
+    return f"{entry['median']:.0f} [{low:.0f}, {high:.0f}] N ({entry['runs']})"
+
+
+def _reaction_target(exp: dict) -> tuple[str, str, str, str, bool]:
+    """The stop-on-detection row with each reaction: a reaction whose median first-collision peak force
+    is not above the no-stop run's (a goal of ours, not a figure of the paper)."""
+    no_stop = exp["first_collision_peak_n_no_stop"]
+    by = exp["first_collision_peak_n_by_reaction"]
+    ours = f"no stop {_fmt_median(no_stop)}; " + "; ".join(f"{k} {_fmt_median(v)}" for k, v in by.items())
+    met = no_stop["median"] is not None and any(
+        v["median"] is not None and v["median"] <= no_stop["median"] for v in by.values()
+    )
+    return (
+        "Exp: stop on detection with each reaction: first collision's peak force, median [95 % interval] "
+        "(runs)",
+        "-",
+        ours,
+        "some reaction's median not above the no-stop run's",
+        met,
+    )
+
+
 def _stop_note(exp: dict) -> list[str]:
     """What stopping on detection does to the first collision's force (measured, stated either way)."""
     forces = exp["first_collision_peak_n_median_open_closed"]
@@ -483,14 +542,29 @@ def _stop_note(exp: dict) -> list[str]:
     )
     if closed_n > open_n:
         text += (
-            "The stop raises it. Our reading, not yet measured separately: the reaction brakes and then "
-            "holds the arm at a stiff position gain (`ControllerGains.stop_omega_n`, 100 rad/s), so a "
-            "person still moving into the arm meets a braced link, where the running arm's tracking loop "
-            "(30 rad/s) gives way. A compliant reaction (Haddadin et al. 2008, IROS: the torque or "
-            "admittance reflex) is the known remedy; bdob-gym's stop reaction is a stiff stop."
+            "The stiff stop (`brake_hold`) raises it: it brakes and then holds the arm at a stiff position "
+            "gain (100 rad/s), so a person still moving into the arm meets a braced link, where the running "
+            "arm's tracking loop (30 rad/s) gives way. "
         )
     else:
-        text += "The stop lowers it or leaves it: the transient peak comes before the brake can act."
+        text += "The stop lowers it or leaves it: the transient peak comes before the brake can act. "
+    by = exp.get("first_collision_peak_n_by_reaction") or {}
+    if by:
+        text += (
+            "With each stop reaction on the same runs (the row above; `bdob_gym.reactions`), the medians "
+            "are " + "; ".join(f"`{k}` {_fmt_median(v)}" for k, v in by.items()) + ". "
+        )
+        no_stop = exp["first_collision_peak_n_no_stop"]
+        held = [v["ci"][0] <= no_stop["median"] <= v["ci"][1] for v in by.values() if v["median"] is not None]
+        if no_stop["median"] is not None and held and all(held):
+            text += (
+                "Every interval holds the no-stop median: on these transient impacts, whose peak comes "
+                "within milliseconds of the touch, no reaction is told apart from no stop. "
+            )
+        text += (
+            "On pushes and clamps, where a reaction has time to act, the benchmark's `reactions-v1` suite "
+            "separates them (README, Reactions)."
+        )
     return [text, ""]
 
 
@@ -505,6 +579,7 @@ def _met(targets: list, min_collisions: int) -> dict:
         "exp_delay",
         "exp_detected",
         "exp_stop",
+        "exp_reactions",
         "exp_removed",
         "exp_offset",
     )
@@ -537,7 +612,12 @@ def reproduce(out: Path | str, quick: bool = False, ablate: bool = True, progres
     stage(f"simulation case: planar2, {len(sim_seeds)} seeds")
     sim, sim_fig = simulation_case(sim_seeds)
     stage(f"experiment case: keti7, {len(plants)} physical robots")
-    exp, exp_fig = experiment_case(plants, free_cycles=2 if quick else 4, collisions_per_robot=5)
+    exp, exp_fig = experiment_case(
+        plants,
+        free_cycles=2 if quick else 4,
+        collisions_per_robot=5,
+        reaction_names=(reactions.DEFAULT, "reflex") if quick else None,
+    )
     stage("Table 1: frequency boundary, n = 2..7")
     table = table1(20.0 if quick else 60.0)
     min_collisions = 10 if quick else 20
@@ -574,8 +654,7 @@ def reproduce(out: Path | str, quick: bool = False, ablate: bool = True, progres
     lines = [
         "# Reproduction of Jung et al. 2014",
         "",
-        f"`{command}` (cases and numbers: docs/paper.md; every number below is measured by this "
-        "command).",
+        f"`{command}` (cases and numbers: docs/paper.md; every number below is measured by this command).",
         "",
         "| quantity | paper | ours | target | met |",
         "|---|---|---|---|---|",
