@@ -20,6 +20,11 @@ BUILTIN = {
     "energy": "bdob_gym.detectors.energy:EnergyObserver",
     "torque_threshold": "bdob_gym.detectors.torque_threshold:TorqueThreshold",
 }
+LEARNED = {
+    "learned_cnn": "bdob_gym.learn.detectors:LearnedCNN",
+    "learned_ae": "bdob_gym.learn.detectors:LearnedAE",
+}
+"""Learned detectors (`bdob_gym.learn`): registered, but not in the benchmark's default set (``BUILTIN``)."""
 ENTRY_POINT_GROUP = "bdob_gym.detectors"
 
 
@@ -28,8 +33,8 @@ def _plugins() -> dict[str, Any]:
 
 
 def names() -> list[str]:
-    """Built-in and entry-point detector names."""
-    return list(BUILTIN) + sorted(set(_plugins()) - set(BUILTIN))
+    """Built-in, learned and entry-point detector names."""
+    return list(BUILTIN) + list(LEARNED) + sorted(set(_plugins()) - set(BUILTIN) - set(LEARNED))
 
 
 def _load(path: str) -> type[Detector]:
@@ -47,6 +52,8 @@ def detector_class(name: str) -> type[Detector]:
     """The class behind a detector name or a ``module:Class`` path."""
     if name in BUILTIN:
         return _load(BUILTIN[name])
+    if name in LEARNED:
+        return _load(LEARNED[name])
     plugins = _plugins()
     if name in plugins:
         cls = plugins[name].load()
