@@ -6,7 +6,8 @@ For keti7 and panda on a recorded 10 s of the paper's cycle (paper model error, 
 - each detector online, given the shared nominal terms (what it adds to a control step);
 - all built-in detectors together through a DetectorBank (one evaluation of M, C, G for all), and the
   nominal terms alone;
-- each detector offline (``evaluate``) on the recording with precomputed terms, samples per second.
+- each detector offline (``evaluate``) on the recording with precomputed terms, samples per second;
+- the learned detectors (``learned_cnn``, ``learned_ae``) likewise, after the bank.
 Timings are the fastest of 5 repetitions (the usual estimator of a cost on a noisy machine, as ``timeit``
 advises; medians on this shared 2-core machine vary by up to 2x between runs), side by side in one run.
 """
@@ -22,7 +23,7 @@ from timing import best_time  # scripts/timing.py
 from bdob_gym import detectors, robots
 from bdob_gym.control import PointToPoint
 from bdob_gym.detectors import DetectorBank, Recording
-from bdob_gym.detectors.registry import BUILTIN
+from bdob_gym.detectors.registry import BUILTIN, LEARNED
 from bdob_gym.nominal import NominalModel
 from bdob_gym.simulation import ArmSimulation
 
@@ -94,6 +95,11 @@ def main() -> None:
             f"  all {len(names)} in one DetectorBank: {t_bank * 1e6:.1f} us per control step with the terms, "
             f"{(t_bank - t_terms) * 1e6:.1f} us without"
         )
+        for name in LEARNED:  # the learned detectors (bdob_gym.learn), terms given, not in the bank
+            det = detectors.make(name, robot, nominal=nominal)
+            t_on = best_time(partial(run_online, det, rec, terms)) / T
+            t_off = best_time(partial(det.evaluate, rec, batch))
+            print(f"  {name:18s} {t_on * 1e6:17.1f} {T / t_off:18,.0f}   (learned, shipped weights)")
 
 
 if __name__ == "__main__":
