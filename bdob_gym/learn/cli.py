@@ -20,15 +20,19 @@ def _names(text: str | None) -> tuple[str, ...] | None:
     return tuple(n.strip() for n in text.split(",") if n.strip())
 
 
-def add_parsers(sub: argparse._SubParsersAction) -> None:
-    data = sub.add_parser("dataset", help="write labelled time series for learned detectors (NPZ shards)")
-    data.add_argument("--suite", default="standard-v1", help="benchmark suite (default standard-v1)")
+def add_parsers(sub: argparse._SubParsersAction, **parser_kwargs) -> None:
+    """The ``dataset`` and ``fit`` subcommands (``parser_kwargs``: the formatter and the common options of
+    every subcommand)."""
+    data = sub.add_parser(
+        "dataset", help="write labelled time series for learned detectors (NPZ shards)", **parser_kwargs
+    )
+    data.add_argument("--suite", default="standard-v1", help="benchmark suite")
     data.add_argument("--split", required=True, choices=SPLITS, help="train, val, test or heldout")
     data.add_argument("--out", required=True, help="dataset folder (resumed if it holds the same plan)")
     data.add_argument(
         "--heldout",
         default=",".join(HELDOUT_ROBOTS),
-        help=f"comma-separated robots kept out of train and val (default {','.join(HELDOUT_ROBOTS)})",
+        help="comma-separated robots kept out of train and val",
     )
     data.add_argument("--robots", help="only these comma-separated robots")
     data.add_argument(
@@ -38,15 +42,17 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "--free-s", type=float, default=30.0, help="collision-free episode length in train and val, s"
     )
     data.add_argument("--limit", type=int, help="only the first N scenarios")
-    data.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
+    data.add_argument("--workers", type=int, default=1, help="parallel worker processes")
     data.add_argument("--quiet", action="store_true", help="no progress bar")
-    fit = sub.add_parser("fit", help="train a learned detector on a dataset (needs the 'learn' extra)")
+    fit = sub.add_parser(
+        "fit", help="train a learned detector on a dataset (needs the 'learn' extra)", **parser_kwargs
+    )
     fit.add_argument("detector", choices=KINDS)
     fit.add_argument("--data", required=True, action="append", help="dataset folder (repeatable)")
     fit.add_argument("--val", action="append", default=[], help="validation dataset folder (repeatable)")
     fit.add_argument("--out", required=True, help="model file to write (.npz)")
-    fit.add_argument("--steps", type=int, help="optimiser steps (default: the detector's)")
-    fit.add_argument("--seed", type=int, default=0)
+    fit.add_argument("--steps", type=int, help="optimiser steps (none: the detector's, 4000)")
+    fit.add_argument("--seed", type=int, default=0, help="seeds the data draws and the initial weights")
     fit.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -96,7 +102,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="bdob-gym", description="Datasets and training of learned detectors."
     )
-    add_parsers(parser.add_subparsers(dest="command", required=True))
+    from bdob_gym.cli import HelpFormatter  # the defaults in --help, as bdob-gym shows them
+
+    kw = {"formatter_class": HelpFormatter}
+    add_parsers(parser.add_subparsers(dest="command", required=True), **kw)
     args = parser.parse_args(argv)
     try:
         run(args, argv)
