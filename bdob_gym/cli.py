@@ -1,4 +1,5 @@
-"""Command line: ``bdob-gym list | bench | leaderboard | score | reproduce | train | evaluate | demo``
+"""Command line: ``bdob-gym list | bench | leaderboard | score | reproduce | train | evaluate | dataset |
+fit | check-robot | demo``
 (also ``python -m bdob_gym``)."""
 
 from __future__ import annotations
@@ -259,6 +260,9 @@ def build_parser() -> argparse.ArgumentParser:
     from bdob_gym.rl import cli as rl_cli
 
     rl_cli.add_parsers(sub, **kw)
+    from bdob_gym.learn import cli as learn_cli
+
+    learn_cli.add_parsers(sub, **kw)
     from bdob_gym.robots import check as robot_check
 
     check = sub.add_parser(
@@ -301,6 +305,10 @@ def _run(args) -> int:
         out = _out_folder(args.out)
         reproduce(out, quick=args.quick, progress=not args.quiet)
         print((out / "REPRODUCTION.md").read_text())
+    elif args.command in ("dataset", "fit"):
+        from bdob_gym.learn import cli as learn_cli
+
+        learn_cli.run(args)
     elif args.command in ("train", "evaluate"):
         from bdob_gym.rl import cli as rl_cli
 
