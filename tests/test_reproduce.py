@@ -19,7 +19,7 @@ def quick(tmp_path_factory):
 
 def test_reproduce_quick_writes_the_table_and_figures(quick, capsys):
     out, result = quick
-    assert len(result["targets"]) == 11 and all(isinstance(t["met"], bool) for t in result["targets"])
+    assert len(result["targets"]) == 12 and all(isinstance(t["met"], bool) for t in result["targets"])
     assert [row["n"] for row in result["table1"]] == [2, 3, 4, 5, 6, 7]
     assert all(row["fraction_below"]["tau_err"] >= 0.99 for row in result["table1"])
     assert result["experiment"]["collisions"] >= 10 and result["simulation"]["bdob_detected"] >= 1
