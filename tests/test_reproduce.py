@@ -24,7 +24,7 @@ def test_reproduce_quick_writes_the_table_and_figures(quick, capsys):
     assert all(row["fraction_below"]["tau_err"] >= 0.99 for row in result["table1"])
     assert result["experiment"]["collisions"] >= 10 and result["simulation"]["bdob_detected"] >= 1
     text = (out / "REPRODUCTION.md").read_text()
-    assert text.count("| yes |") + text.count("| **no** |") == 11
+    assert text.count("| yes |") + text.count("| **no** |") == 12
     for name in (
         "fig2_simulation.png",
         "fig5_experiment.png",
