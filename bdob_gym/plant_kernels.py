@@ -32,6 +32,10 @@ class TrackingLaw(NamedTuple):
     integral: np.ndarray
     t_last: float | None
 
+    def reference_args(self) -> tuple:
+        """The kernels' arguments from the reference kind to the bandwidth, in their order."""
+        return self.kind, self.waypoints, self.starts, self.durations, self.cycle, self.omega_n
+
 
 @njit(cache=True)
 def coulomb_midpoint(qvel, qacc, acc_factor, v_eps, neg_coulomb, applied):  # pragma: no cover - compiled

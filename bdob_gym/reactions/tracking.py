@@ -128,6 +128,7 @@ class BrakeTracking(Reaction):
             wn = self.omega_n(30.0)
             self._tracker = Tracker(wn, np.zeros(self.robot.dof), None, wn, 1.0, None)
         self.reference: Brake = braking(t, terms, self.tau_max, self.params.stop_time_s)
+        self._kernel_reference = self.reference.kernel_reference()  # once per stop, not per block
 
     def _torque(self, t: float, terms: NominalTerms, estimate: np.ndarray | None) -> np.ndarray:
         return self._tracker.torque(t, terms, self.reference, self.tau_max)
@@ -136,9 +137,7 @@ class BrakeTracking(Reaction):
         tracker = self._tracker
         if tracker.pd_diag is not None:
             return None
-        return TrackingLaw(
-            *self.reference.kernel_reference(), tracker.omega_n, tracker.integral, tracker.t_last
-        )
+        return TrackingLaw(*self._kernel_reference, tracker.omega_n, tracker.integral, tracker.t_last)
 
     def compiled_to(self, t_last: float) -> None:
         self._tracker.t_last = t_last
