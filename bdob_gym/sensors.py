@@ -141,11 +141,19 @@ PRESETS: dict[str, SensorSpec] = {
 # 0.006 rad/s quantisation step in q', the harshest input for momentum-based detectors.
 PRESETS["differenced"] = replace(PRESETS["realistic"], velocity="difference", velocity_noise_rad_s=0.0)
 PRESETS["faulty"] = replace(PRESETS["realistic"], faults=FaultSpec(rate_per_s=0.5))
+# The same torque sensors with position and velocity from a motor-side encoder: 2^17 counts per motor turn
+# behind a 100:1 gear (13,107,200 counts per joint turn, 4.8e-7 rad), differenced at the control rate
+# (a 4.8e-4 rad/s step in q' at 1 kHz, against 6.0e-3 rad/s for the 20-bit joint encoder). Gear
+# compliance is not modelled: the motor angle divided by the ratio is the joint angle.
+MOTOR_ENCODER_COUNTS = 2**17 * 100
+PRESETS["motor_encoder"] = replace(
+    PRESETS["realistic"], encoder_counts=MOTOR_ENCODER_COUNTS, velocity="difference", velocity_noise_rad_s=0.0
+)
 
 
 def preset(name: str) -> SensorSpec:
-    """The named sensor preset: ``ideal``, ``realistic``, ``differenced`` (encoder differencing) or
-    ``faulty`` (realistic plus faults)."""
+    """The named sensor preset: ``ideal``, ``realistic``, ``differenced`` (joint-encoder differencing),
+    ``motor_encoder`` (motor-side encoder differencing) or ``faulty`` (realistic plus faults)."""
     if name not in PRESETS:
         raise ValueError(f"unknown sensor preset {name!r}; known: {', '.join(PRESETS)}")
     return PRESETS[name]

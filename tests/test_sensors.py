@@ -54,6 +54,24 @@ def test_quantisation_and_encoder_differencing():
         q_prev = out["q"][0]
 
 
+def test_motor_encoder_velocity_resolves_a_hundredth_of_the_joint_encoder():
+    """The motor-side encoder (2^17 counts behind 100:1, differenced at 1 kHz): a velocity step of
+    2 pi / (2^17 100) / 1 ms = 4.8e-4 rad/s, 100 / 8 = 12.5 times finer than the 20-bit joint encoder."""
+    motor, joint = preset("motor_encoder"), preset("differenced")
+    step = motor.encoder_resolution_rad / 1e-3
+    assert step == pytest.approx(4.79e-4, rel=1e-3)
+    assert joint.encoder_resolution_rad / motor.encoder_resolution_rad == pytest.approx(12.5)
+    sensors = Sensors(dataclasses.replace(motor, torque_noise_nm=0.0), 1, 1e-3)
+    sensors.reset(np.random.default_rng(0), 1.0)
+    speeds = []
+    for k in range(200):  # a constant 0.3 rad/s: every differenced sample is a whole number of steps
+        speeds.append(sensors.read(k * 1e-3, np.array([0.3 * k * 1e-3]), np.array([0.3]), np.zeros(1))["dq"][0])
+    speeds = np.array(speeds[1:])
+    assert np.allclose(speeds / step, np.round(speeds / step), atol=1e-6)
+    assert np.abs(speeds - 0.3).max() <= step + 1e-12
+    assert abs(speeds.mean() - 0.3) < 1e-2 * step * 10
+
+
 def test_fault_schedule_rate_and_effects():
     spec = SensorSpec(faults=FaultSpec(rate_per_s=20.0))
     sensors = Sensors(spec, N, 1e-3)
@@ -158,10 +176,11 @@ def _inputs(rng, k, spec):
         preset("ideal"),
         preset("realistic"),
         preset("differenced"),
+        preset("motor_encoder"),
         SensorSpec(torque_noise_nm=0.1),
         SensorSpec(torque_resolution_nm=0.01, encoder_counts=2**12),
     ],
-    ids=["ideal", "realistic", "differenced", "noise-only", "quantised"],
+    ids=["ideal", "realistic", "differenced", "motor_encoder", "noise-only", "quantised"],
 )
 def test_compiled_sample_is_bit_identical_to_the_numpy_model(spec):
     """`Sensors.read` (compiled sample, noise drawn in blocks) against the model in plain numpy with a
