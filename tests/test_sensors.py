@@ -65,7 +65,9 @@ def test_motor_encoder_velocity_resolves_a_hundredth_of_the_joint_encoder():
     sensors.reset(np.random.default_rng(0), 1.0)
     speeds = []
     for k in range(200):  # a constant 0.3 rad/s: every differenced sample is a whole number of steps
-        speeds.append(sensors.read(k * 1e-3, np.array([0.3 * k * 1e-3]), np.array([0.3]), np.zeros(1))["dq"][0])
+        speeds.append(
+            sensors.read(k * 1e-3, np.array([0.3 * k * 1e-3]), np.array([0.3]), np.zeros(1))["dq"][0]
+        )
     speeds = np.array(speeds[1:])
     assert np.allclose(speeds / step, np.round(speeds / step), atol=1e-6)
     assert np.abs(speeds - 0.3).max() <= step + 1e-12
