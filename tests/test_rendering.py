@@ -1,5 +1,6 @@
-"""Pictures of an episode without a display: the backend chosen by itself, a light background, and the
-collision geoms that would show through the visual meshes hidden."""
+"""Pictures of an episode without a display: the backend chosen by itself, a light background, the
+shipped arms drawn by their collision hulls, and collision geoms that would show through visual meshes
+hidden."""
 
 import os
 import subprocess
@@ -39,7 +40,7 @@ def test_use_headless_gl_leaves_a_chosen_backend_alone(monkeypatch):
     assert not rendering.needs_headless_gl()
 
 
-def test_frames_have_a_light_background_and_no_collision_geoms_showing_through():
+def test_frames_have_a_light_background_and_show_the_shipped_arms_collision_hulls():
     env = gym.make("bdob_gym/PandaReach-v0", render_mode="rgb_array", render_size=(80, 60))
     env.reset(seed=0)
     frame = env.render()
@@ -48,8 +49,36 @@ def test_frames_have_a_light_background_and_no_collision_geoms_showing_through()
     env.close()
     assert tuple(frame[0, 0]) == rendering.BACKGROUND  # the top corner sees no geometry
     assert frame.mean() > 120  # not a dark arm on black
-    # robosuite's panda: collision meshes (group 0) inside the visual ones (group 1) are hidden, the
-    # body parts of the contacts (their own bodies, group 0) are not
-    hidden = renderer.hidden
-    assert hidden.any() and not hidden[model.geom_group >= 1].any()
-    assert set(np.flatnonzero(hidden)) < set(np.flatnonzero(model.geom_group == 0))
+    # the shipped panda has no visual meshes: its collision hulls are the picture, none hidden
+    arm = np.isin(model.geom_bodyid, [model.body(f"link{i}").id for i in range(8)])
+    assert arm.sum() == 8 and not renderer.hidden[arm].any()
+    assert (frame != rendering.BACKGROUND).any(axis=2).mean() > 0.02  # the arm covers part of the frame
+
+
+HIDDEN_XML = """
+<mujoco>
+  <worldbody>
+    <body name="link">
+      <geom name="visual" type="box" size="0.1 0.1 0.1" group="1" contype="0" conaffinity="0"/>
+      <geom name="collision" type="box" size="0.09 0.09 0.09" group="0"/>
+    </body>
+    <body name="part" pos="0.5 0 0">
+      <geom name="part" type="sphere" size="0.05" group="0"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_collision_geoms_inside_visual_meshes_are_hidden():
+    # an arm with visual meshes (robosuite's own files, a user's MJCF): the collision geom of a body
+    # that has visual geoms would show through them in speckles; a body with only collision geoms shows
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(HIDDEN_XML)
+    renderer = rendering.ArmRenderer(model, (32, 24))
+    try:
+        hidden = {model.geom(g).name for g in np.flatnonzero(renderer.hidden)}
+    finally:
+        renderer.close()
+    assert hidden == {"collision"}

@@ -1,17 +1,19 @@
 """The robot catalogue: the paper's two arms, five commercial arms from robosuite's MJCF files, and
 `from_mjcf` for a user's own arm (`bdob_gym.robots.registry` finds a robot by name or path).
 
-robosuite ships arm-only MJCF files under ``robosuite/models/assets/robots/<name>/robot.xml``. They are read
-where the installed package lies, without importing robosuite (its import takes seconds), and without
-copying its meshes into this repository. Home poses are robosuite's ``init_qpos``; speed limits are the
-manufacturers' datasheet values.
+The five robosuite arms (panda, iiwa, ur5e, kinova3, jaco) are shipped with bdob-gym under
+``assets/robosuite/<name>/``, written by ``scripts/ship_robosuite_arms.py`` from robosuite 1.5.1's
+``models/assets/robots/<name>/robot.xml`` (MIT license, ``assets/robosuite/LICENSE``): the same bodies,
+inertials, joints and actuators, the collision meshes as their convex hulls (what MuJoCo collides), no
+visual meshes; so they need no robosuite (``tests/test_shipped_arms.py`` checks them against it). Home
+poses are robosuite's ``init_qpos``; speed limits are the manufacturers' datasheet values.
 """
 
 from __future__ import annotations
 
 import importlib.util
 from collections.abc import Callable
-from functools import cache
+from functools import cache, partial
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -23,10 +25,20 @@ from bdob_gym.robots.robot import Robot, is_below
 _ASSETS = Path(__file__).parent / "assets"
 
 
-def _robosuite_robot_xml(folder: str) -> Path:
+ROBOSUITE_ARMS = ("panda", "iiwa", "ur5e", "kinova3", "jaco")
+
+
+def shipped_robosuite_xml(folder: str) -> Path:
+    """The shipped MJCF of robosuite arm ``folder`` (see the module docstring)."""
+    return _ASSETS / "robosuite" / folder / "robot.xml"
+
+
+def robosuite_robot_xml(folder: str) -> Path:
+    """robosuite's own ``robot.xml`` of arm ``folder`` in the installed robosuite, found without importing
+    it (its import takes seconds); the source of `shipped_robosuite_xml`."""
     spec = importlib.util.find_spec("robosuite")
     if spec is None or not spec.submodule_search_locations:
-        raise ModuleNotFoundError("robosuite is not installed; it ships the MJCF files of this robot")
+        raise ModuleNotFoundError('robosuite is not installed: pip install "bdob-gym[robosuite]"')
     path = Path(next(iter(spec.submodule_search_locations))) / "models/assets/robots" / folder / "robot.xml"
     if not path.is_file():
         raise FileNotFoundError(f"robosuite does not ship {path}")
@@ -161,56 +173,57 @@ def _robosuite_joint_defaults(path: Path) -> dict[str, np.ndarray]:
     }
 
 
-def _robosuite(folder: str, home: list[float], dq_max: list[float], source: str) -> Callable[[], Robot]:
-    def build() -> Robot:
-        path = _robosuite_robot_xml(folder)
-        return from_mjcf(
-            path,
-            name=folder,
-            flange_body="right_hand",
-            home=np.array(home),
-            dq_max=np.array(dq_max),
-            **_robosuite_joint_defaults(path),
-            description=f"robosuite 1.5.1 {folder}/robot.xml with robosuite's joint defaults; "
-            f"speed limits: {source}",
-        )
+def robosuite_arm(folder: str, path: Path | None = None) -> Robot:
+    """The catalogue entry of robosuite arm ``folder`` read from ``path`` (default: the shipped file;
+    `robosuite_robot_xml` gives robosuite's own, which describes the same arm)."""
+    home, dq_max, source = _ROBOSUITE_ARMS[folder]
+    path = shipped_robosuite_xml(folder) if path is None else path
+    return from_mjcf(
+        path,
+        name=folder,
+        flange_body="right_hand",
+        home=np.array(home),
+        dq_max=np.array(dq_max),
+        **_robosuite_joint_defaults(path),
+        description=f"robosuite 1.5.1 {folder}/robot.xml (shipped, collision meshes as convex hulls) with "
+        f"robosuite's joint defaults; speed limits: {source}",
+    )
 
-    return build
+
+# home pose (robosuite's init_qpos), rad; speed limits, rad/s; their source
+_ROBOSUITE_ARMS: dict[str, tuple[list[float], list[float], str]] = {
+    "panda": (
+        [0.0, np.pi / 16, 0.0, -np.pi / 2 - np.pi / 3, 0.0, np.pi - 0.2, np.pi / 4],
+        [2.175] * 4 + [2.61] * 3,
+        "Franka Emika Panda datasheet",
+    ),
+    "iiwa": (
+        [0.0, 0.65, 0.0, -1.89, 0.0, 0.6, 0.0],
+        [1.48, 1.48, 1.75, 1.31, 2.27, 2.36, 2.36],
+        "KUKA LBR iiwa 14 R820 datasheet",
+    ),
+    "ur5e": (
+        [-0.47, -1.735, 2.48, -2.275, -1.59, -1.991],
+        [np.pi] * 6,
+        "Universal Robots UR5e datasheet (180 deg/s)",
+    ),
+    "kinova3": (
+        [0.0, 0.65, 0.0, 1.89, 0.0, 0.6, -np.pi / 2],
+        [1.39] * 4 + [1.22] * 3,
+        "Kinova Gen3 datasheet (79.6 / 69.9 deg/s)",
+    ),
+    "jaco": (
+        [3.192, 3.68, 0.0, 1.17, 0.05, 3.76, 3.142],
+        [0.84] * 7,
+        "Kinova Jaco2 datasheet (48 deg/s)",
+    ),
+}
 
 
 _BUILDERS: dict[str, Callable[[], Robot]] = {
     "planar2": _planar2,
     "keti7": _keti7,
-    "panda": _robosuite(
-        "panda",
-        [0.0, np.pi / 16, 0.0, -np.pi / 2 - np.pi / 3, 0.0, np.pi - 0.2, np.pi / 4],
-        [2.175] * 4 + [2.61] * 3,
-        "Franka Emika Panda datasheet",
-    ),
-    "iiwa": _robosuite(
-        "iiwa",
-        [0.0, 0.65, 0.0, -1.89, 0.0, 0.6, 0.0],
-        [1.48, 1.48, 1.75, 1.31, 2.27, 2.36, 2.36],
-        "KUKA LBR iiwa 14 R820 datasheet",
-    ),
-    "ur5e": _robosuite(
-        "ur5e",
-        [-0.47, -1.735, 2.48, -2.275, -1.59, -1.991],
-        [np.pi] * 6,
-        "Universal Robots UR5e datasheet (180 deg/s)",
-    ),
-    "kinova3": _robosuite(
-        "kinova3",
-        [0.0, 0.65, 0.0, 1.89, 0.0, 0.6, -np.pi / 2],
-        [1.39] * 4 + [1.22] * 3,
-        "Kinova Gen3 datasheet (79.6 / 69.9 deg/s)",
-    ),
-    "jaco": _robosuite(
-        "jaco",
-        [3.192, 3.68, 0.0, 1.17, 0.05, 3.76, 3.142],
-        [0.84] * 7,
-        "Kinova Jaco2 datasheet (48 deg/s)",
-    ),
+    **{name: partial(robosuite_arm, name) for name in ROBOSUITE_ARMS},
 }
 
 
