@@ -23,12 +23,13 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import mujoco
 import numpy as np
 
 from bdob_gym import model_error as model_error_mod
 from bdob_gym import sensors as sensors_mod
 from bdob_gym.control import Controller, ControllerGains, Hold, Trajectory
-from bdob_gym.model_error import ModelError, ModelErrorSpec
+from bdob_gym.model_error import CatalogueValues, ModelError, ModelErrorSpec
 from bdob_gym.nominal import NominalModel, NominalTerms
 from bdob_gym.plant import Plant, restore_attributes, saved_attributes
 from bdob_gym.reactions import Reaction
@@ -38,6 +39,7 @@ from bdob_gym.robots.scene import build_scene
 from bdob_gym.sensors import Fault, Sensors, SensorSpec
 
 PHYSICS = ("reference", "fast")
+CONTROLLER_MODELS = ("nominal", "true")
 
 
 class Signals(NamedTuple):
@@ -86,6 +88,11 @@ class ArmSimulation:
             ``Euler`` or ``implicitfast``.
         physics: ``"reference"`` (default: ``physics_dt`` substeps always) or ``"fast"`` (one step per
             control step away from contacts; see the module docstring).
+        controller_model: the model the computed-torque controller runs on: ``"nominal"`` (default; the
+            catalogue values, as a real controller knows them) or ``"true"`` (the plant's own parameters,
+            model error included: M, C q' + G, viscous and Coulomb friction; a simulation-study setup in
+            which only the observer's model is wrong). The detectors' terms (`Sample.terms`) are the
+            nominal model's either way.
     """
 
     def __init__(
@@ -105,9 +112,16 @@ class ArmSimulation:
         integrator: str = "RK4",
         physics: str = "reference",
         reaction: str | Reaction = "brake_hold",
+        controller_model: str = "nominal",
     ) -> None:
         if physics not in PHYSICS:
             raise ValueError(f"physics must be one of {', '.join(PHYSICS)}, got {physics!r}")
+        if controller_model not in CONTROLLER_MODELS:
+            raise ValueError(
+                f"controller_model must be one of {', '.join(CONTROLLER_MODELS)}, got {controller_model!r}"
+            )
+        if controller_model == "true" and controller_mode != "computed_torque":
+            raise ValueError("controller_model='true' needs controller_mode='computed_torque'")
         self.robot = catalogue.make(robot) if isinstance(robot, str) else robot
         if not isinstance(self.robot, Robot):
             raise ValueError(f"robot must be a Robot or a catalogue name, got {robot!r}")
@@ -143,8 +157,12 @@ class ArmSimulation:
             reaction=reaction,
         )
         self.physics = physics
+        self.controller_model = controller_model
         self.fine = False  # fast physics: take the reference substeps in this control step
-        if physics == "fast":
+        # the controller's own terms from a MuJoCo copy (fast physics: the compiled steps use it; a true-model
+        # controller: the plant's parameters written into it at each reset)
+        self._own_terms = physics == "fast" or controller_model == "true"
+        if self._own_terms:
             from bdob_gym.fastpath import MjNominal
 
             n = self.robot.dof
@@ -187,6 +205,8 @@ class ArmSimulation:
             self.controller.task = trajectory
         self.model_error = model_error or self.error_spec.sample(self.scene, error_rng)
         self.plant.set_model_error(self.model_error)
+        if self.controller_model == "true":
+            self._controller_knows(self.model_error)
         q0, dq0, ddq0 = self.controller.task.sample(0.0)
         self.plant.reset(q0, dq0)
         self.controller.reset()
@@ -194,7 +214,7 @@ class ArmSimulation:
         # t_0 is the true inverse dynamics, and the controller's integral holds what the model lacks.
         tau0 = self.plant.inverse_dynamics(q0, dq0, ddq0)
         self.plant.tau_J[:] = tau0
-        self.controller.settle(self.nominal.terms(q0, dq0), ddq0, tau0)
+        self.controller.settle(self._controller_terms(self.nominal.terms(q0, dq0), q0, dq0), ddq0, tau0)
         self.sensors.reset(sensor_rng, self.horizon_s, instance_rng)
         self.step_index = 0
         self._finite = {}
@@ -209,7 +229,7 @@ class ArmSimulation:
         t, terms = self._sample.signals.t, self._sample.terms
         if stop:
             self.controller.stop(t, terms, estimate)
-        if self.physics == "fast" and self.controller.mode == "computed_torque":
+        if self._own_terms and self.controller.mode == "computed_torque":
             # the same terms as the compiled free steps use, so both give the same trajectory
             terms = terms._replace(M=self._cM, Cdq=self._ch, G=self._czero, friction=self._cfr)
         tau_cmd = self.controller.torque(t, terms, estimate)
@@ -517,6 +537,24 @@ class ArmSimulation:
             saved_attributes(self.sensors),
         )
 
+    def _controller_knows(self, error: ModelError) -> None:
+        """The plant's true parameters into the controller's MuJoCo copy (``controller_model="true"``)."""
+        own = self.mj_nominal
+        if not hasattr(own, "catalogue"):
+            own.catalogue = CatalogueValues.of(own.model)
+        error.apply(own.scene, own.model, own.catalogue)
+        mujoco.mj_setConst(own.model, own.data)
+        own.damping[:] = own.model.dof_damping[own.scene.dof_adr]
+        own.coulomb[:] = self.robot.frictionloss + error.coulomb
+
+    def _controller_terms(self, terms: NominalTerms, q: np.ndarray, dq: np.ndarray) -> NominalTerms:
+        """``terms`` as the controller sees them: the nominal model's, or its own copy's (see `step`)."""
+        if not (self._own_terms and self.controller.mode == "computed_torque"):
+            return terms
+        M, h, fr = np.zeros_like(self._cM), np.zeros_like(self._ch), np.zeros_like(self._cfr)
+        self.mj_nominal.terms(q, dq, M, h, fr)
+        return terms._replace(M=M, Cdq=h, G=np.zeros_like(h), friction=fr)
+
     def restore_state(self, saved: tuple) -> None:
         own, plant, controller, sensors = saved
         restore_attributes(self, own)
@@ -531,7 +569,7 @@ class ArmSimulation:
         meas = self.sensors.read(t, q, dq, plant.tau_J)
         q_c, dq_c = self._last_finite("q", meas["q"]), self._last_finite("dq", meas["dq"])
         terms = self.nominal.terms(q_c, dq_c)
-        if self.physics == "fast":
+        if self._own_terms:
             self.mj_nominal.terms(q_c, dq_c, self._cM, self._ch, self._cfr)
         signals = Signals(
             t=t, dt=self.control_dt, q=meas["q"], dq=meas["dq"], tau=meas["tau"], tau_cmd=tau_cmd

@@ -98,7 +98,10 @@ class StopSignalEnv(gym.Env):
     `Reaction`), ``hold_after_stop_s``, ``w_force``, ``w_false_stop``, ``false_stop_window_s``,
     ``render_mode`` (``"rgb_array"``), ``render_size``, ``physics`` (``"fast"``,
     the default: one RK4 step per control step while no body part is near the arm, the fine steps from a
-    contact's placement until the part is clear; ``"reference"``: ``physics_dt`` steps throughout).
+    contact's placement until the part is clear; ``"reference"``: ``physics_dt`` steps throughout),
+    ``controller_model`` (``"nominal"``, the default: the controller knows only the nominal model, as a real
+    one does; ``"true"``: it runs on the plant's own parameters, as in simulation studies where only the
+    observer's model is wrong; `bdob_gym.simulation.ArmSimulation`).
 
     ## Version history
     * v0: initial release.
@@ -127,6 +130,7 @@ class StopSignalEnv(gym.Env):
         render_size: tuple[int, int] = (320, 240),
         physics: str = "fast",
         reaction: str | Reaction = "brake_hold",
+        controller_model: str = "nominal",
     ) -> None:
         self.robot = catalogue.make(robot) if isinstance(robot, str) else robot
         if task not in tasks.TASKS:
@@ -161,6 +165,7 @@ class StopSignalEnv(gym.Env):
             stop_time_s=stop_time_s,
             physics=physics,
             reaction=reaction,
+            controller_model=controller_model,
         )
         self.reaction_estimate: np.ndarray | None = None
         self.driver = ContactDriver(self.sim.plant, fast=physics == "fast")
