@@ -14,6 +14,7 @@ import traceback
 from pathlib import Path
 
 from bdob_gym import __version__
+from bdob_gym.integrations import MissingExtraError
 
 EXAMPLES = """examples:
   bdob-gym list
@@ -326,7 +327,8 @@ def main(argv: list[str] | None = None) -> int:
     _logging(args.verbose)
     try:
         code = _run(args)
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, MissingExtraError) as exc:
+        # MissingExtraError: an optional extra not installed (robosuite tasks), named in the message.
         # OSError: a missing or unwritable file, a full disk (ENOSPC); a bench run then resumes with --resume
         if args.verbose:
             traceback.print_exc()

@@ -4,9 +4,17 @@
     import bdob_gym
     env = gym.make("bdob_gym/RobosuiteLift-Panda-v0", detector="bdob", thresholds=2.0)
 
-or `make` (the same, any of `TASKS` x `ROBOTS`). Importing this package imports robosuite (seconds);
-``import bdob_gym`` registers the ids without it.
+or `make` (the same, any of `TASKS` x `ROBOTS`). robosuite is an optional extra,
+``pip install "bdob-gym[robosuite]"``: without it, importing this package (making one of its ids, running a
+``robosuite/<Task>`` scenario) fails with one line naming the extra. robosuite itself is imported when a
+task is built (seconds); ``import bdob_gym`` registers the ids without it.
 """
+
+# ruff: noqa: E402 - the imports follow the check that robosuite is installed
+
+from bdob_gym.integrations import require
+
+require("robosuite", extra="robosuite", purpose="the robosuite tasks (Lift, Stack, Door)")
 
 from bdob_gym.integrations.robosuite.env import (
     CONTROLLERS,
