@@ -7,7 +7,10 @@ from functools import lru_cache
 import pytest
 
 from bdob_gym.cli import main
-from bdob_gym.paper import ablation, ablation_report, diagnosis
+from bdob_gym.paper import ablation, ablation_report, diagnosis, reproduce
+from bdob_gym.truth import Contact
+
+N_TARGETS = 13
 
 
 @pytest.fixture(scope="module")
@@ -17,14 +20,39 @@ def quick(tmp_path_factory):
     return out, json.loads((out / "paper.json").read_text())
 
 
+def _ours(result: dict) -> dict:
+    return result["setups"]["ours"]
+
+
 def test_reproduce_quick_writes_the_table_and_figures(quick, capsys):
     out, result = quick
-    assert len(result["targets"]) == 12 and all(isinstance(t["met"], bool) for t in result["targets"])
+    assert list(result["setups"]) == [s.name for s in reproduce.SETUPS] == ["ours", "paper_likely"]
+    for setup in result["setups"].values():
+        assert len(setup["targets"]) == N_TARGETS and all(
+            isinstance(t["met"], bool) for t in setup["targets"]
+        )
+    likely = result["setups"]["paper_likely"]
+    assert likely["simulation"]["controller_model"] == "true" and likely["sensors"] == "motor_encoder"
+    assert (
+        _ours(result)["simulation"]["controller_model"] == "nominal"
+        and _ours(result)["sensors"] == "realistic"
+    )
     assert [row["n"] for row in result["table1"]] == [2, 3, 4, 5, 6, 7]
     assert all(row["fraction_below"]["tau_err"] >= 0.99 for row in result["table1"])
-    assert result["experiment"]["collisions"] >= 10 and result["simulation"]["bdob_detected"] >= 1
+    assert (
+        _ours(result)["experiment"]["collisions"] >= 10 and _ours(result)["simulation"]["bdob_detected"] >= 1
+    )
     text = (out / "REPRODUCTION.md").read_text()
-    assert text.count("| yes |") + text.count("| **no** |") == 12
+    # the scorecard leads: one row per target, our figure and met under each setup
+    card = result["scorecard"]
+    assert len(card) == N_TARGETS and all({"ours", "paper_likely"} <= set(row) for row in card)
+    header = text.index("| quantity | paper | ours (realistic) | ours (paper's likely setup) | target | met")
+    assert header < text.index("## ")
+    met_cells = [line.rsplit("|", 2)[-2].strip() for line in text.splitlines() if line.startswith("| ")]
+    assert (
+        sum(c in ("yes / yes", "yes / **no**", "**no** / yes", "**no** / **no**") for c in met_cells)
+        == N_TARGETS
+    )
     for name in (
         "fig2_simulation.png",
         "fig5_experiment.png",
@@ -40,7 +68,7 @@ def test_reproduce_quick_writes_the_table_and_figures(quick, capsys):
 def test_reproduce_quick_targets(quick):
     """The targets the quick variant meets, asserted (the others are explained in the notes)."""
     out, result = quick
-    met = {t["quantity"]: t["met"] for t in result["targets"]}
+    met = {t["quantity"]: t["met"] for t in _ours(result)["targets"]}
     for prefix in (
         "Sim: BdDOB at 0.02 / 0.01 N m: collisions detected",
         "Exp: ROB at 1 N m",
@@ -49,7 +77,7 @@ def test_reproduce_quick_targets(quick):
         "Exp: stop on detection",
     ):
         assert next(v for k, v in met.items() if k.startswith(prefix)), prefix
-    exp = result["experiment"]
+    exp = _ours(result)["experiment"]
     assert exp["bdob_false_alarms_calibrated"] == 0
     assert exp["bdob_detected"] >= 0.8 * exp["collisions"]
     text = (out / "REPRODUCTION.md").read_text()
@@ -63,11 +91,12 @@ def test_reproduce_quick_targets(quick):
     assert set(by) == {"brake_hold", "reflex"} and all(v["runs"] > 0 for v in by.values())
     assert by["brake_hold"]["median"] == pytest.approx(exp["first_collision_peak_n_median_open_closed"][1])
     assert any(
-        t["quantity"].startswith("Exp: stop on detection with each reaction") for t in result["targets"]
+        t["quantity"].startswith("Exp: stop on detection with each reaction")
+        for t in _ours(result)["targets"]
     )
     text = (out / "REPRODUCTION.md").read_text()
     # every target missed has its measured explanation
-    missed = [t["quantity"] for t in result["targets"] if not t["met"]]
+    missed = [t["quantity"] for t in _ours(result)["targets"] if not t["met"]]
     if any(q.startswith("Sim:") for q in missed):
         assert "the arm rings at" in text
     if any(q.startswith("Exp: BdDOB at 1 N m") for q in missed):
@@ -154,3 +183,46 @@ def test_ablation_validates_its_parameters():
         ablation.record("keti7", plants=0)
     with pytest.raises(ValueError, match="contacts"):
         ablation.record("keti7", contacts=("off",))
+
+
+def test_detection_on_all_links_counts_each_miss_by_its_physics_reason(quick):
+    """Every collision is labelled from the physics; the distal count is a subset of the all-link count,
+    and every miss has one of the three reasons."""
+    _, result = quick
+    for setup in result["setups"].values():
+        exp = setup["experiment"]
+        every, distal = exp["all_links"], exp["distal_links"]
+        assert distal["collisions"] == exp["collisions"] <= every["collisions"]
+        assert every["collisions"] > distal["collisions"]  # contacts land on the shoulder links too
+        for counts in (every, distal):
+            assert sum(counts["missed_by_reason"].values()) == counts["collisions"] - counts["detected"]
+        assert all(m["miss"] in reproduce.MISS_REASONS and not m["detected"] for m in every["missed"])
+
+
+def _contact(**kwargs) -> Contact:
+    base = dict(kind="transient", region="hand", link="link4", onset=1.0, end=1.02, peak_force=50.0)
+    return Contact(**{**base, "limit": 140.0, "collision": True, **kwargs})
+
+
+def test_miss_reason_on_constructed_contacts():
+    assert reproduce.miss_reason(_contact(base_only=True, link="base", tau_ext_peak=(5.0,))) == "base"
+    assert reproduce.miss_reason(_contact(tau_ext_peak=(0.01, -0.02))) == "unobservable"
+    assert reproduce.miss_reason(_contact(tau_ext_peak=(0.01, -3.0))) == "below threshold"
+
+
+def test_scorecard_pairs_the_setups_target_by_target():
+    row = ("Exp: x", "0", "1 of 2", "0", False)
+    setups = {"ours": {"targets": [row]}, "paper_likely": {"targets": [(*row[:2], "0 of 2", row[3], True)]}}
+    card = reproduce.scorecard(setups)
+    assert card == [
+        {
+            "quantity": "Exp: x",
+            "paper": "0",
+            "target": "0",
+            "ours": {"ours": "1 of 2", "met": False},
+            "paper_likely": {"ours": "0 of 2", "met": True},
+        }
+    ]
+    assert reproduce.scorecard_markdown(card)[-1] == "| Exp: x | 0 | 1 of 2 | 0 of 2 | 0 | **no** / yes |"
+    with pytest.raises(ValueError, match="same targets"):
+        reproduce.scorecard({"ours": {"targets": [row]}, "paper_likely": {"targets": []}})

@@ -325,10 +325,9 @@ def _sim_notes(sim: dict, met: dict[str, bool], gap: dict) -> list[str]:
             f"stiffer controller (omega_n = {stiff['omega_n']:g} rad/s) moves the ringing to "
             f"{stiff['ringing_hz_median']:.1f} Hz and gives {stiff['bdob_over_rob'][U[0]][0]:.2f}. We keep "
             f"the catalogue's controller and U = {U[0]} rad/s: the gap is a limit of the frequency-boundary "
-            "argument for an unmodelled payload under feedback. (If the paper's simulated controller knew "
-            "the payload, as simulation studies often give the controller the true model and only the "
-            "observer a wrong one, its loop would keep the designed triple pole at -omega_n and not ring; "
-            "bdob-gym's controller sees only the nominal model, as a real one does, so we do not adopt that.)"
+            "argument for an unmodelled payload under feedback. Simulation studies often give the "
+            "controller the true model and only the observer a wrong one: the scorecard's second setup "
+            'does so (section "The paper\'s likely setup beside ours").'
         )
     return [*lines, ""]
 

@@ -12,9 +12,11 @@ the measured reasons of every target missed, `bdob_gym.paper.diagnosis`; the abl
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -34,18 +36,66 @@ PAPER_SIM_THRESHOLDS = (0.02, 0.01)  # N m, joint 1 and 2 (paper section 4.1)
 PAPER_EXP_THRESHOLD = 1.0  # N m (paper section 4.2)
 
 
+@dataclass(frozen=True)
+class Setup:
+    """The conditions of one column of the scorecard: ``controller_model`` of the simulation case
+    (`bdob_gym.simulation.ArmSimulation`), ``sensors`` of the experiment case (`bdob_gym.sensors`)."""
+
+    name: str
+    label: str
+    controller_model: str
+    sensors: str
+    description: str
+
+
+SETUPS = (
+    Setup(
+        "ours",
+        "ours (realistic)",
+        "nominal",
+        "realistic",
+        "the simulation's controller knows only the nominal model, as a real one does; the experiment's "
+        "joint velocity comes from the drive with 0.002 rad/s noise (sensor preset `realistic`)",
+    ),
+    Setup(
+        "paper_likely",
+        "ours (paper's likely setup)",
+        "true",
+        "motor_encoder",
+        "the simulation's controller runs on the true model and only the observer's model is wrong, as "
+        "simulation studies often set it up; the experiment's joint velocity comes from differencing a "
+        "motor-side encoder of 2^17 counts behind a 100:1 gear at 1 kHz (sensor preset `motor_encoder`, "
+        "4.8e-4 rad/s resolution)",
+    ),
+)
+
+
 def _record(env: StopSignalEnv, seed: int, plant_seed: int | None = None) -> Episode:
     return run_env(env, seed, plant_seed)
 
 
 # -- simulation case (section 4.1, Figs. 1-2) -------------------------------------------------------------
-def simulation_case(seeds: list[int]) -> tuple[dict, list]:
+def simulation_case(seeds: list[int], controller_model: str = "nominal") -> tuple[dict, list]:
+    """The paper's simulation case (planar2 holding its pose, a 5 kg unmodelled payload, one impact on
+    link 1), with the controller on the nominal or the true model (``controller_model``). Beside it, the
+    same seeds with the exact model: what BdDOB shows outside the collision when there is no model error
+    at all (its band's own response to the impact) is the floor of the ratio target."""
     robot = catalogue.make("planar2")
     nominal = NominalModel(robot)
-    env = StopSignalEnv(
-        robot, task="hold", model_error="paper_sim", sensors="ideal", contacts="paper_sim", default_steps=2000
+    env, exact_env = (
+        StopSignalEnv(
+            robot,
+            task="hold",
+            model_error=error,
+            sensors="ideal",
+            contacts="paper_sim",
+            default_steps=2000,
+            controller_model=controller_model,
+        )
+        for error in ("paper_sim", "exact")
     )
-    rob_fluct, ratio, false_alarms, detected, delays = [], [], 0, 0, []
+    rob_fluct, ratio, floor, false_alarms, detected, delays = [], [], [], 0, 0, []
+    exact_false_alarms = 0
     figure = None
     for seed in seeds:
         run = _record(env, seed)
@@ -65,6 +115,14 @@ def simulation_case(seeds: list[int]) -> tuple[dict, list]:
         rob_outside = np.sqrt(np.mean((rob[~inside] - static) ** 2, axis=0))
         bdob_outside = np.sqrt(np.mean(out.signal[~inside] ** 2, axis=0))
         ratio.append(bdob_outside / rob_outside)
+        twin = _record(exact_env, seed)
+        twin_t, twin_c = twin.recording.t, twin.contacts[0]
+        twin_inside = (twin_t >= twin_c.onset) & (twin_t <= twin_c.end + 0.1)
+        twin_out = detectors.make(
+            "bdob", robot, nominal=nominal, stop=StopRule(thresholds=PAPER_SIM_THRESHOLDS)
+        ).evaluate(twin.recording)
+        floor.append(np.sqrt(np.mean(twin_out.signal[~twin_inside] ** 2, axis=0)) / rob_outside)
+        exact_false_alarms += int(np.any(twin_out.alarm & ~twin_inside))
         false_alarms += int(np.any(out.alarm & ~inside))
         hits = np.flatnonzero(out.alarm & inside)
         if len(hits):
@@ -74,8 +132,11 @@ def simulation_case(seeds: list[int]) -> tuple[dict, list]:
             figure = [t, rob, out.signal, c]
     result = {
         "seeds": len(seeds),
+        "controller_model": controller_model,
         "rob_fluctuation_after_collision_nm": np.mean(rob_fluct, axis=0).tolist(),
         "bdob_over_rob_rms_outside_collision": np.mean(ratio, axis=0).tolist(),
+        "bdob_over_rob_rms_outside_collision_exact_model": np.mean(floor, axis=0).tolist(),
+        "bdob_false_alarm_episodes_exact_model": exact_false_alarms,
         "bdob_false_alarm_episodes": false_alarms,
         "bdob_detected": detected,
         "bdob_delay_ms_median": float(np.median(delays)) if delays else None,
@@ -89,9 +150,15 @@ def experiment_case(
     free_cycles: int,
     collisions_per_robot: int,
     reaction_names: tuple[str, ...] | None = None,
+    sensors: str = "realistic",
 ) -> tuple[dict, list]:
-    """The paper's experiment case (keti7 on its cycle); ``reaction_names``: the stop reactions the
-    stop-on-detection row runs (default every one, `bdob_gym.reactions.names`)."""
+    """The paper's experiment case (keti7 on its cycle, sensor preset ``sensors``); ``reaction_names``:
+    the stop reactions the stop-on-detection row runs (default every one, `bdob_gym.reactions.names`).
+
+    Contacts land on every link. Each collision is labelled from the physics: the link that took the
+    largest share of the impulse, whether only the fixed base took force, whether its true external joint
+    torque rose above the observable floor (`bdob_gym.benchmark.matching`); detection is reported on all
+    of them and on the links beyond the first two joints, each miss with its reason."""
     robot = catalogue.make("keti7")
     nominal = NominalModel(robot)
     cycle_s = 4.0
@@ -99,7 +166,7 @@ def experiment_case(
         robot,
         task="paper_cycle",
         model_error="paper",
-        sensors="realistic",
+        sensors=sensors,
         contacts="off",
         default_steps=int(free_cycles * cycle_s * 1000),
     )
@@ -111,21 +178,21 @@ def experiment_case(
         separation_s=1.0,
         regions=("hand", "lower_arm", "upper_arm", "chest"),
         run_into_share=0.5,
-        links=ablation.DISTAL_LINKS,  # a contact on the base or shoulder links loads mostly the base
     )
     hit_env = StopSignalEnv(
         robot,
         task="paper_cycle",
         model_error="paper",
-        sensors="realistic",
+        sensors=sensors,
         contacts=hit_spec,
         default_steps=int(cycle_s * 1000),
     )
     rob_fa, bdob_fa, bdob_cal_fa, rms_ratio, delays = 0, 0, 0, [], []
-    cycles, collisions, detected, bdob_thresholds, missed, swing = 0, 0, 0, [], [], []
+    cycles, bdob_thresholds, swing = 0, [], []
+    labelled: list[dict] = []  # every collision: its physics labels, detected or not, why not
     figure = None
     # closed loop: stop delay from the first collision (ms); its (open, closed, limit) force, N
-    stops, forces, first_detected, detected_not_stopped = [], [], 0, 0
+    stops, forces, first_detected, detected_not_stopped, stopped_before = [], [], 0, 0, 0
     by_reaction: dict[str, list[float]] = {}  # reaction -> the first collision's peak force per run, N
     for plant in robots_instances:
         calib = _record(free_env, seed=10_000 + plant, plant_seed=plant)
@@ -158,22 +225,25 @@ def experiment_case(
             t = run.recording.t
             out = calibrated.evaluate(run.recording)
             for c in hits:
-                collisions += 1
                 window = (t >= c.onset) & (t <= min(c.end + 0.1, c.onset + 1.0))
                 alarm = np.flatnonzero(out.alarm & window)
-                if len(alarm):
-                    detected += 1
+                peak = np.abs(out.signal[window]).max(axis=0) / rule.thresholds
+                labelled.append(
+                    {
+                        "region": c.region,
+                        "link": c.link,
+                        "distal": c.link in ablation.DISTAL_LINKS,
+                        "peak_force_n": c.peak_force,
+                        "tau_ext_peak_nm": float(np.max(np.abs(c.tau_ext_peak)))
+                        if len(c.tau_ext_peak)
+                        else None,
+                        "signal_over_threshold": float(peak.max()),
+                        "detected": bool(len(alarm)),
+                        "miss": None if len(alarm) else miss_reason(c),
+                    }
+                )
+                if len(alarm) and labelled[-1]["distal"]:
                     delays.append((t[alarm[0]] - c.onset) * 1e3)
-                else:
-                    peak = np.abs(out.signal[window]).max(axis=0) / rule.thresholds
-                    missed.append(
-                        {
-                            "region": c.region,
-                            "link": c.link,
-                            "peak_force_n": c.peak_force,
-                            "signal_over_threshold": float(peak.max()),
-                        }
-                    )
             # the same episode with the calibrated BdDOB stopping the arm on its alarm (item 3: stop on
             # detection): the brake within 0.2 s, then hold; the first collision's force with and without
             stopper = detectors.make(
@@ -182,13 +252,17 @@ def experiment_case(
             closed = run_env(hit_env, 30_000 + 100 * plant + k, plant, policy=DetectorPolicy(stopper))
             first = hits[0]
             closed_first = next((c for c in closed.contacts if c.collision), None)
+            window_end = min(first.end + 0.1, first.onset + 1.0)
             stopped = closed.stop_time is not None and closed.stop_time >= first.onset
             if stopped:
                 stops.append((closed.stop_time - first.onset) * 1e3)
-            window = (t >= first.onset) & (t <= min(first.end + 0.1, first.onset + 1.0))
+            early = closed.stop_time is not None and closed.stop_time < first.onset  # a false alarm first
+            stopped_before += early
+            window = (t >= first.onset) & (t <= window_end)
             if np.any(out.alarm & window):
                 first_detected += 1
-                detected_not_stopped += not stopped
+                # the arm must be stopped by the end of the detection window, by this alarm or an earlier one
+                detected_not_stopped += closed.stop_time is None or closed.stop_time > window_end
             if closed_first is not None:
                 forces.append((first.peak_force, closed_first.peak_force, first.limit))
             # the same stop with every other reaction (item 5 of the reactions issue), fed BdDOB's estimate
@@ -216,9 +290,7 @@ def experiment_case(
         "bdob_false_alarms_at_1nm": bdob_fa,
         "bdob_calibrated_threshold_nm_max": max(bdob_thresholds),
         "bdob_false_alarms_calibrated": bdob_cal_fa,
-        "collisions": collisions,
-        "bdob_detected": detected,
-        "bdob_missed": missed,
+        **_detection(labelled),
         "bdob_delay_ms_median": float(np.median(delays)) if delays else None,
         "bdob_delay_ms_p95": float(np.percentile(delays, 95)) if delays else None,
         "model_error_removed": 1.0 - float(np.mean(rms_ratio)),
@@ -227,6 +299,7 @@ def experiment_case(
         "stopped_runs": len(stops),
         "first_collision_detected_runs": first_detected,
         "detected_not_stopped_runs": detected_not_stopped,
+        "stopped_before_first_collision_runs": stopped_before,
         "stop_delay_ms_median": float(np.median(stops)) if stops else None,
         "first_collision_peak_n_median_open_closed": (
             [float(np.median([f[0] for f in forces])), float(np.median([f[1] for f in forces]))]
@@ -243,6 +316,43 @@ def experiment_case(
         "first_collision_peak_n_by_reaction": {name: _median_ci(v) for name, v in by_reaction.items()},
     }
     return result, figure
+
+
+def miss_reason(contact) -> str:
+    """Why a joint-torque detector missed ``contact`` (its physics labels, `bdob_gym.truth.Contact`):
+    ``base`` (only bodies that no joint moves took force), ``unobservable`` (the true external joint
+    torque stayed below `bdob_gym.benchmark.matching.OBSERVABLE_FLOOR_NM`), else ``below threshold``."""
+    from bdob_gym.benchmark import matching
+
+    if matching.is_base(contact):
+        return "base"
+    if not matching.is_observable(contact):
+        return "unobservable"
+    return "below threshold"
+
+
+MISS_REASONS = ("base", "unobservable", "below threshold")
+
+
+def _detection(labelled: list[dict]) -> dict:
+    """Detection counts on the distal links (the paper's figure: ``collisions``, ``bdob_detected``,
+    ``bdob_missed``) and on all links (``all_links``), with the misses counted by reason."""
+
+    def counts(rows: list[dict]) -> dict:
+        return {
+            "collisions": len(rows),
+            "detected": sum(r["detected"] for r in rows),
+            "missed_by_reason": {k: sum(r["miss"] == k for r in rows) for k in MISS_REASONS},
+        }
+
+    distal = [r for r in labelled if r["distal"]]
+    return {
+        "collisions": len(distal),
+        "bdob_detected": sum(r["detected"] for r in distal),
+        "bdob_missed": [r for r in distal if not r["detected"]],
+        "distal_links": counts(distal),
+        "all_links": {**counts(labelled), "missed": [r for r in labelled if not r["detected"]]},
+    }
 
 
 def _median_ci(values: list[float], draws: int = 2000, seed: int = 0) -> dict:
@@ -352,18 +462,33 @@ def _targets(sim: dict, exp: dict, min_collisions: int = 20) -> list[tuple[str, 
             delay is not None and delay <= 5.0,
         ),
         (
-            "Exp: collisions detected by BdDOB (calibrated thresholds)",
+            "Exp: collisions on the links beyond the first two joints detected by BdDOB (calibrated "
+            "thresholds); misses by reason",
             "detected",
-            f"{exp['bdob_detected']} of {exp['collisions']}",
+            _detected(exp["distal_links"]),
             f">= {min_collisions} collisions, all detected",
             exp["collisions"] >= min_collisions and exp["bdob_detected"] == exp["collisions"],
+        ),
+        (
+            "Exp: collisions on every link detected by BdDOB (calibrated thresholds); misses by reason",
+            "detected",
+            _detected(exp["all_links"]),
+            f">= {min_collisions} collisions, all observable ones detected",
+            exp["all_links"]["collisions"] >= min_collisions
+            and exp["all_links"]["missed_by_reason"]["below threshold"] == 0,
         ),
         (
             "Exp: stop on detection, calibrated BdDOB in the loop: runs stopped; median delay onset -> stop;"
             " first collision's peak force without / with the stop (median N; within the ISO limit)",
             "the arm stops",
             (
-                f"{exp['stopped_runs']} of {exp['stop_runs']}; "
+                f"{exp['stopped_runs']} of {exp['stop_runs']}"
+                + (
+                    f" (and {exp['stopped_before_first_collision_runs']} before it, on a false alarm)"
+                    if exp.get("stopped_before_first_collision_runs")
+                    else ""
+                )
+                + "; "
                 + ("-" if exp["stop_delay_ms_median"] is None else f"{exp['stop_delay_ms_median']:.0f} ms")
                 + "; "
                 + (
@@ -373,7 +498,7 @@ def _targets(sim: dict, exp: dict, min_collisions: int = 20) -> list[tuple[str, 
                 )
                 + " ({} / {} within)".format(*exp["first_collision_within_limit_open_closed"])
             ),
-            "every run whose first collision is detected stops",
+            "every run whose first collision is detected is stopped by the end of its detection window",
             exp["first_collision_detected_runs"] > 0 and exp["detected_not_stopped_runs"] == 0,
         ),
         _reaction_target(exp),
@@ -392,6 +517,11 @@ def _targets(sim: dict, exp: dict, min_collisions: int = 20) -> list[tuple[str, 
             exp["standstill_offset_bdob_nm"] < 0.1 * exp["standstill_offset_rob_nm"],
         ),
     ]
+
+
+def _detected(counts: dict) -> str:
+    reasons = ", ".join(f"{k} {v}" for k, v in counts["missed_by_reason"].items() if v)
+    return f"{counts['detected']} of {counts['collisions']}" + (f" (missed: {reasons})" if reasons else "")
 
 
 def _figures(out: Path, sim_fig, exp_fig, table) -> None:
@@ -533,8 +663,15 @@ def _stop_note(exp: dict) -> list[str]:
         f"{exp['stop_runs']} collision runs stopped (median {exp['stop_delay_ms_median']:.0f} ms from the "
         f"first collision's onset to the stop). BdDOB detects the first collision of "
         f"{exp['first_collision_detected_runs']} runs in the open-loop replay, and "
-        f"{exp['first_collision_detected_runs'] - exp['detected_not_stopped_runs']} of those stop in the "
-        "loop; the other runs stop on a later collision or not at all (the misses of the detection row). "
+        f"{exp['first_collision_detected_runs'] - exp['detected_not_stopped_runs']} of those are stopped in "
+        "the loop by the end of its detection window"
+        + (
+            f" ({exp['stopped_before_first_collision_runs']} runs stopped before their first collision, on a "
+            "false alarm)"
+            if exp.get("stopped_before_first_collision_runs")
+            else ""
+        )
+        + "; the other runs stop on a later collision or not at all (the misses of the detection row). "
         "The first collision's peak force has a median of "
         f"{closed_n:.0f} N with the stop against {open_n:.0f} N without it "
         f"({within_closed} and {within_open} of {exp['stop_runs']} within the body region's ISO/TS 15066 "
@@ -578,12 +715,97 @@ def _met(targets: list, min_collisions: int) -> dict:
         "exp_false_alarms",
         "exp_delay",
         "exp_detected",
+        "exp_detected_all_links",
         "exp_stop",
         "exp_reactions",
         "exp_removed",
         "exp_offset",
     )
     return {**{k: t[4] for k, t in zip(keys, targets, strict=True)}, "min_collisions": min_collisions}
+
+
+def setup_notes(setups: dict[str, dict]) -> list[str]:
+    """What the paper's likely setup changes (measured in this run, stated either way)."""
+    if "paper_likely" not in setups:
+        return []
+    ours, likely = setups["ours"], setups["paper_likely"]
+    sim_o, sim_l = ours["simulation"], likely["simulation"]
+    exp_o, exp_l = ours["experiment"], likely["experiment"]
+    r_o, r_l = sim_o["bdob_over_rob_rms_outside_collision"], sim_l["bdob_over_rob_rms_outside_collision"]
+    floor = sim_l["bdob_over_rob_rms_outside_collision_exact_model"]
+    f_o, f_l = sim_o["rob_fluctuation_after_collision_nm"], sim_l["rob_fluctuation_after_collision_nm"]
+    text = [
+        "## The paper's likely setup beside ours",
+        "",
+        f"- **Simulation, controller on the true model.** ROB's fluctuation after the collision is "
+        f"{f_l[0]:.2f} / {f_l[1]:.2f} N m (ours {f_o[0]:.2f} / {f_o[1]:.2f}). BdDOB's RMS outside the "
+        f"collision over ROB's is {r_l[0]:.3f} / {r_l[1]:.3f} (ours {r_o[0]:.3f} / {r_o[1]:.3f}), and "
+        f"{sim_l['bdob_false_alarm_episodes']} of {sim_l['seeds']} episodes false-alarm at 0.02 / 0.01 N m "
+        f"(ours {sim_o['bdob_false_alarm_episodes']}; with the exact model "
+        f"{sim_l['bdob_false_alarm_episodes_exact_model']}). The same seeds with the exact model, where "
+        f"there is no model error at all, give {floor[0]:.3f} / {floor[1]:.3f} of that ROB RMS: the band's "
+        "own response to the impact (a first-order high-pass leaves a tail that decays with its corner, "
+        "U = 2 rad/s at rest, a 0.5 s time constant), which lies outside the 0.1 s after the contact that "
+        "the target's window excludes. "
+        + (
+            "That tail is most of BdDOB's RMS outside the collision here, so the ratio target measures the "
+            "impact's tail more than the model error."
+            if floor[0] >= 0.5 * r_l[0]
+            else "Most of BdDOB's RMS outside the collision is model error, not that tail."
+        ),
+        f"- **Experiment, motor-side encoder velocity.** BdDOB at 1 N m false-alarms on "
+        f"{exp_l['bdob_false_alarms_at_1nm']} of {exp_l['collision_free_cycles']} collision-free cycles "
+        f"(ours {exp_o['bdob_false_alarms_at_1nm']}), ROB on {exp_l['rob_false_alarms_at_1nm']} (ours "
+        f"{exp_o['rob_false_alarms_at_1nm']}); the calibrated threshold is up to "
+        f"{exp_l['bdob_calibrated_threshold_nm_max']:.2f} N m (ours "
+        f"{exp_o['bdob_calibrated_threshold_nm_max']:.2f}), and BdDOB detects "
+        f"{exp_l['bdob_detected']} of {exp_l['collisions']} collisions on the distal links (ours "
+        f"{exp_o['bdob_detected']} of {exp_o['collisions']}) and {exp_l['all_links']['detected']} of "
+        f"{exp_l['all_links']['collisions']} on every link (ours {exp_o['all_links']['detected']} of "
+        f"{exp_o['all_links']['collisions']}).",
+        "",
+    ]
+    return text
+
+
+def scorecard(setups: dict[str, dict]) -> list[dict]:
+    """One row per target: the quantity, the paper's figure, the target, and per setup (`SETUPS`) our
+    figure and whether it meets the target. ``setups`` maps a setup's name to its ``targets`` (tuples of
+    `_targets`); every setup states the same targets in the same order."""
+    names = list(setups)
+    first = setups[names[0]]["targets"]
+    if any(len(setups[n]["targets"]) != len(first) for n in names):
+        raise ValueError("every setup must state the same targets")
+    rows = []
+    for i, (quantity, paper, _, target, _) in enumerate(first):
+        rows.append(
+            {
+                "quantity": quantity,
+                "paper": paper,
+                "target": target,
+                **{n: {"ours": setups[n]["targets"][i][2], "met": setups[n]["targets"][i][4]} for n in names},
+            }
+        )
+    return rows
+
+
+def scorecard_markdown(card: list[dict]) -> list[str]:
+    """The scorecard as a markdown table: target, paper, our figure under each setup, met under each."""
+    labels = {s.name: s.label for s in SETUPS}
+    names = [k for k in card[0] if k not in ("quantity", "paper", "target")] if card else []
+    head = [
+        "quantity",
+        "paper",
+        *(labels.get(n, n) for n in names),
+        "target",
+        "met (" + " / ".join(labels.get(n, n) for n in names) + ")",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for row in card:
+        met = " / ".join("yes" if row[n]["met"] else "**no**" for n in names)
+        cells = [row["quantity"], row["paper"], *(row[n]["ours"] for n in names), row["target"], met]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
 
 
 class _Stages:
@@ -601,27 +823,41 @@ class _Stages:
 
 
 def reproduce(out: Path | str, quick: bool = False, ablate: bool = True, progress: bool = False) -> dict:
-    """Run the cases, the measurements behind the misses and (``ablate``) the ablation of item 5, and
-    write ``paper.json``, ``REPRODUCTION.md`` and the figures into ``out``; ``progress`` prints a line as
-    each stage starts."""
+    """Run the cases under each setup of `SETUPS`, the measurements behind the misses and (``ablate``)
+    the ablation of item 5, and write ``paper.json``, ``REPRODUCTION.md`` and the figures into ``out``;
+    ``progress`` prints a line as each stage starts."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sim_seeds = list(range(1, 3 if quick else 11))
     plants = list(range(1, 3 if quick else 6))
-    stage = _Stages(8 if ablate else 6, progress)
-    stage(f"simulation case: planar2, {len(sim_seeds)} seeds")
-    sim, sim_fig = simulation_case(sim_seeds)
-    stage(f"experiment case: keti7, {len(plants)} physical robots")
-    exp, exp_fig = experiment_case(
-        plants,
-        free_cycles=2 if quick else 4,
-        collisions_per_robot=5,
-        reaction_names=(reactions.DEFAULT, "reflex") if quick else None,
-    )
+    stage = _Stages(2 * len(SETUPS) + (6 if ablate else 4), progress)
+    min_collisions = 10 if quick else 20
+    setups: dict[str, dict] = {}
+    sim_fig = exp_fig = None
+    for setup in SETUPS:
+        first = setup is SETUPS[0]
+        stage(f"{setup.label}: simulation case, planar2, {len(sim_seeds)} seeds")
+        sim, fig = simulation_case(sim_seeds, controller_model=setup.controller_model)
+        sim_fig = fig if first else sim_fig
+        stage(f"{setup.label}: experiment case, keti7, {len(plants)} physical robots")
+        exp, fig = experiment_case(
+            plants,
+            free_cycles=2 if quick else 4,
+            collisions_per_robot=6,
+            reaction_names=(reactions.DEFAULT, "reflex") if quick else None,
+            sensors=setup.sensors,
+        )
+        exp_fig = fig if first else exp_fig
+        setups[setup.name] = {
+            **dataclasses.asdict(setup),
+            "simulation": sim,
+            "experiment": exp,
+            "targets": _targets(sim, exp, min_collisions),
+        }
+    ours = setups[SETUPS[0].name]
+    sim, exp, targets = ours["simulation"], ours["experiment"], ours["targets"]
     stage("Table 1: frequency boundary, n = 2..7")
     table = table1(20.0 if quick else 60.0)
-    min_collisions = 10 if quick else 20
-    targets = _targets(sim, exp, min_collisions)
     stage("diagnosis of the simulation case")
     sim_gap = diagnosis.simulation_gap(sim_seeds)
     stage("diagnosis of the experiment case")
@@ -634,14 +870,17 @@ def reproduce(out: Path | str, quick: bool = False, ablate: bool = True, progres
         stage("ablation: the grid of band parameters")
         rows = ablation.run(datasets, ablation.QUICK_GRID if quick else ablation.Grid())
     stage("figures and REPRODUCTION.md")
+    card = scorecard(setups)
+    for entry in setups.values():
+        entry["targets"] = [
+            {"quantity": q, "paper": p, "ours": o, "target": tg, "met": m}
+            for q, p, o, tg, m in entry["targets"]
+        ]
     result = {
         "quick": quick,
-        "simulation": sim,
-        "experiment": exp,
+        "setups": setups,
+        "scorecard": card,
         "table1": table,
-        "targets": [
-            {"quantity": q, "paper": p, "ours": o, "target": tg, "met": m} for q, p, o, tg, m in targets
-        ],
         "diagnosis": {"simulation": sim_gap, "experiment": exp_gap},
         "ablation": rows,
     }
@@ -656,21 +895,23 @@ def reproduce(out: Path | str, quick: bool = False, ablate: bool = True, progres
         "",
         f"`{command}` (cases and numbers: docs/paper.md; every number below is measured by this command).",
         "",
-        "| quantity | paper | ours | target | met |",
-        "|---|---|---|---|---|",
     ]
-    lines += [f"| {q} | {p} | {o} | {tg} | {'yes' if m else '**no**'} |" for q, p, o, tg, m in targets]
+    lines += scorecard_markdown(card)
     lines += [
         "",
         f"Simulation: {len(sim_seeds)} seeds (contact region, point and speed on link 1). Experiment: "
         f"{len(plants)} physical robots (model-error and sensor-offset draws), "
-        f"{exp['collision_free_cycles']} collision-free cycles, {exp['collisions']} collisions during motion "
-        f"on the links beyond the first two joints ({', '.join(ablation.DISTAL_LINKS)}: a contact on the "
-        "base or shoulder links loads mostly the base, its joint torques stay inside the model-error band "
-        "for any joint-torque detector), "
-        "thresholds calibrated on collision-free cycles of the same robot.",
+        f"{exp['collision_free_cycles']} collision-free cycles, {exp['all_links']['collisions']} collisions "
+        f"during motion on every link, {exp['collisions']} of them on the links beyond the first two joints "
+        f"({', '.join(ablation.DISTAL_LINKS)}; the link is the one that took the largest share of the "
+        "impulse, from the physics), thresholds calibrated on collision-free cycles of the same robot. "
+        "A miss is `base` when only the fixed base took force, `unobservable` when the true external "
+        "joint torque stayed below the benchmark's observable floor, else `below threshold`.",
+        "",
+        "Setups: " + "; ".join(f"**{s.label}**: {s.description}" for s in SETUPS) + ".",
         "",
     ]
+    lines += setup_notes(setups)
     lines += diagnosis.notes(sim, exp, _met(targets, min_collisions), sim_gap, exp_gap)
     lines += _stop_note(exp)
     lines += [
