@@ -604,6 +604,17 @@ def _where_notes(wr: dict) -> list[str]:
             f"| {p['phase']} | {_pct(p['time_share'])} | {_pct(p['bdob_energy_share'])} | "
             f"{_pct(p['tau_err_energy_share'])} | {p['band_pass']:.2f} | {p['corner_rad_s_mean']:.1f} |"
         )
+    edges = np.asarray(wr["by_time"]["edges_s"])
+    e_share, t_share = np.asarray(wr["by_time"]["bdob_energy_share"]), np.asarray(wr["by_time"]["time_share"])
+    first, last = edges[1:] <= 0.5 + 1e-9, edges[:-1] >= edges[-1] - 0.2 - 1e-9
+    lines += [
+        "",
+        f"By time since the last start or reversal (0.1 s bins): {_pct(e_share[first].sum())} of BdDOB's "
+        f"energy lies in the first 0.5 s after one ({_pct(t_share[first].sum())} of the time), "
+        f"{_pct(e_share[last].sum())} in the last 0.2 s before the next ({_pct(t_share[last].sum())} of "
+        f"the time); the largest bin is {edges[int(np.argmax(e_share))]:.1f}-"
+        f"{edges[int(np.argmax(e_share)) + 1]:.1f} s ({_pct(e_share.max())}).",
+    ]
     by_phase = ", ".join(
         f"{k} {_pct(v)}" for k, v in pr["share_above_corner_by_phase"].items() if v is not None
     )
@@ -622,18 +633,19 @@ def _where_notes(wr: dict) -> list[str]:
         "",
         "**Causes one at a time** (each component of `paper` alone, exact sensors; ranked by BdDOB RMS):",
         "",
-        "| cause | BdDOB RMS (N m) | ROB RMS (N m) | rms removed | share of the full preset's BdDOB "
-        "energy | its BdDOB energy in start/reversal | its tau_err above w_c (short-time / whole-cycle "
-        "above U) | rms removed by `paper` without it |",
-        "|---|---|---|---|---|---|---|---|",
+        "| cause | BdDOB RMS (N m) | ROB RMS (N m) | rms removed | band removed | share of the full preset's "
+        "BdDOB energy | its BdDOB energy in start/reversal | its tau_err above w_c (short-time / whole-cycle "
+        "above U) | `paper` without it: rms removed | band removed |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for k in wr["causes"]:
         a, w = k["alone"], k["without"]
         lines.append(
             f"| {k['cause']} | {_ci(a, 'bdob_rms_nm', _nm)} | {_nm(a['rob_rms_nm'])} | "
-            f"{_ci(a, 'rms_removed')} | {_pct(k['bdob_energy_share_of_full'])} | "
+            f"{_ci(a, 'rms_removed')} | {_ci(a, 'band_removed')} | {_pct(k['bdob_energy_share_of_full'])} | "
             f"{_pct(k['bdob_energy_share_start_reversal'])} | {_pct(k['tau_err_share_above_corner'])} / "
-            f"{_pct(k['tau_err_periodic_share_above_U'])} | {_ci(w, 'rms_removed')} |"
+            f"{_pct(k['tau_err_periodic_share_above_U'])} | {_ci(w, 'rms_removed')} | "
+            f"{_ci(w, 'band_removed')} |"
         )
     return [*lines, ""]
 
@@ -674,7 +686,9 @@ def _conclusion(bc: dict, wr: dict) -> str:
         removed = [k["alone"]["rms_removed"] for k in others]
         text += (
             f", against {_pct(min(removed))} to {_pct(max(removed))} of each other component; without it "
-            f"BdDOB removes {_ci(top['without'], 'rms_removed')}"
+            f"BdDOB removes {_ci(top['without'], 'rms_removed')} by RMS and "
+            f"{_ci(top['without'], 'band_removed')} by band (alone: {_pct(top['alone']['band_removed'])} of "
+            "its band)"
         )
         above = [k["tau_err_share_above_corner"] for k in others]
         text += (
