@@ -50,7 +50,8 @@ ENVIRONMENTS["bdob_gym/Keti7Reach-v0"] = dict(
 )
 
 
-# robosuite tasks (bdob_gym.integrations.robosuite): robosuite is imported only when one is made.
+# robosuite tasks (bdob_gym.integrations.robosuite): robosuite is imported only when one is made, and it is
+# the optional extra bdob-gym[robosuite] (without it, making one fails with one line naming the extra).
 ROBOSUITE = "bdob_gym.integrations.robosuite.env:RobosuiteEnv"
 for _task in ("Lift", "Stack", "Door"):
     for _robot in ("Panda", "IIWA", "UR5e", "Kinova3", "Jaco"):

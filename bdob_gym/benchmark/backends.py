@@ -7,9 +7,11 @@ is a module (or object) with
     run(scenario, detector=None) -> Episode          # open loop, or the detector stopping the arm
     robot_and_nominal(scenario) -> (Robot, NominalModel)
 
-Built in: ``robosuite`` (`bdob_gym.integrations.robosuite.bench`). Plug-ins: `register`, or the entry-point
-group ``bdob_gym.backends`` (name -> ``module`` or ``module:object``). Backends load on first use, so that
-naming one costs nothing until a scenario runs in it. Closed loops of a backend rerun the episode with the
+Built in: ``robosuite`` (`bdob_gym.integrations.robosuite.bench`; it needs the extra
+``pip install "bdob-gym[robosuite]"``, and without it loading it fails with one line saying so).
+Plug-ins: `register`, or the entry-point group ``bdob_gym.backends`` (name -> ``module`` or
+``module:object``). Backends load on first use, so that naming one costs nothing until a scenario runs
+in it. Closed loops of a backend rerun the episode with the
 detector (no branching), and keep the backend's own stop reaction.
 """
 
