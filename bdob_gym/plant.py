@@ -339,14 +339,17 @@ class Plant:
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """True joint torque for (q, q', q'') with no contact, N m: MuJoCo's inverse dynamics (with the
-        true masses, damping and armature) plus the true Coulomb friction. Leaves the state as it was."""
+        true masses, damping and armature) plus the true Coulomb friction, at the given (q, q'), whatever
+        the plant's state. Leaves the state as it was."""
         data, dofs = self.data, self._dofs
-        saved = data.qacc.copy()
+        saved = data.qpos.copy(), data.qvel.copy(), data.qacc.copy()
+        data.qpos[self._qpos] = q
+        data.qvel[dofs] = dq
         data.qacc[:] = 0.0
         data.qacc[dofs] = ddq
         mujoco.mj_inverse(self.model, data)
         tau = data.qfrc_inverse[dofs] + coulomb_friction(self.coulomb, np.asarray(dq, dtype=float))
-        data.qacc[:] = saved
+        data.qpos[:], data.qvel[:], data.qacc[:] = saved
         mujoco.mj_forward(self.model, data)
         return tau.copy()
 

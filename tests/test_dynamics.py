@@ -82,3 +82,22 @@ def test_forward_dynamics_reproduces_the_commanded_acceleration(pair):
         mujoco.mj_forward(model, data)
         scale = max(1.0, np.max(np.abs(ddq)))
         np.testing.assert_allclose(data.qacc[dofs], ddq, rtol=0, atol=1e-6 * scale)
+
+
+def test_plant_inverse_dynamics_is_taken_at_the_given_state():
+    """`Plant.inverse_dynamics(q, q', q'')` does not depend on where the plant stands, leaves its state
+    alone, and equals the exact nominal model's inverse dynamics plus the true Coulomb friction."""
+    robot = robots.make("keti7")
+    plant = Plant(build_scene(robot))
+    plant.set_model_error(preset("exact").sample(plant.scene, np.random.default_rng(0)))
+    nominal = NominalModel(robot)
+    rng = np.random.default_rng(3)
+    for q, dq, ddq in random_states(robot, rng, count=5):
+        plant.reset(robot.home + rng.uniform(-0.3, 0.3, robot.dof), rng.uniform(-1, 1, robot.dof))
+        before = plant.q.copy(), plant.dq.copy()
+        tau = plant.inverse_dynamics(q, dq, ddq)
+        np.testing.assert_array_equal(plant.q, before[0])
+        np.testing.assert_array_equal(plant.dq, before[1])
+        expected = nominal.inverse_dynamics(q, dq, ddq) - nominal.terms(q, dq).friction
+        expected = expected + coulomb_friction(plant.coulomb, dq)
+        np.testing.assert_allclose(tau, expected, rtol=0, atol=1e-7)
