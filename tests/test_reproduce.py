@@ -10,7 +10,7 @@ from bdob_gym.cli import main
 from bdob_gym.paper import ablation, ablation_report, diagnosis, reproduce
 from bdob_gym.truth import Contact
 
-N_TARGETS = 13
+N_TARGETS = 14
 
 
 @pytest.fixture(scope="module")
@@ -59,6 +59,7 @@ def test_reproduce_quick_writes_the_table_and_figures(quick, capsys):
         "table1_spectrum.png",
         "ablation_sweeps.png",
         "ablation_tradeoff.png",
+        "model_error_over_cycle.png",
     ):
         assert (out / name).stat().st_size > 10_000
         assert f"![{name}]({name})" in text
@@ -102,19 +103,23 @@ def test_reproduce_quick_targets(quick):
     if any(q.startswith("Exp: BdDOB at 1 N m") for q in missed):
         assert "false-alarms on sensor noise" in text
     if any(q.startswith("Exp: model-error effect") for q in missed):
-        assert "Coulomb friction it removes" in text
+        assert "## Model-error reduction by cause" in text and "**Conclusion.**" in text
 
 
-def test_diagnosis_separates_noise_and_friction(quick):
-    """The experiment diagnosis: less velocity noise never raises BdDOB's collision-free peak; removing the
-    unmodelled Coulomb friction removes more of the model-error effect."""
+def test_diagnosis_separates_noise_and_the_reduction_separates_the_causes(quick):
+    """The experiment diagnosis: less velocity noise never raises BdDOB's collision-free peak. The
+    reduction: with the sensors' offsets in it the figure is higher than with model error alone (the
+    offset the band removes is not model error), and the model error left is led by Coulomb friction."""
     _, result = quick
     gap = result["diagnosis"]["experiment"]
     peaks = [row["bdob_peak_nm"] for row in gap["sensors"]]
     assert peaks[0] > peaks[1] >= peaks[2] - 1e-9
-    removed = {row["case"]: row["removed"] for row in gap["model_error"]}
-    paper, no_friction = list(removed.values())[:2]
-    assert no_friction > paper
+    for setup in result["setups"].values():
+        alone, _, both, _ = setup["reduction"]["rows"]
+        assert both["rms_removed"] > alone["rms_removed"] + 0.1
+    assert result["setups"]["paper_likely"]["reduction"]["sensors"] == "motor_encoder"
+    where = result["where_model_error_stays"]
+    assert where["causes"][0]["cause"] == "Coulomb friction"
     sim = result["diagnosis"]["simulation"]["by_omega"][0]
     assert sim["ringing_hz_median"] * 2 * 3.14159 > 3 * sim["corner_rad_s_median"]
     assert diagnosis.velocity_step_rad_s(2**20, 1) == pytest.approx(2 * 3.141592653589793 / 2**20 / 1e-3)

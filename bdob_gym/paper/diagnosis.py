@@ -183,26 +183,18 @@ def _exp_episode(robot, nominal, error, sensor_spec, plant: int, cycles: int) ->
     moving = rec.t > 0.5
     rob = detectors.make("rob", robot, nominal=nominal).evaluate(rec, terms).signal[moving]
     bdob = detectors.make("bdob", robot, nominal=nominal).evaluate(rec, terms).signal[moving]
-    t = rec.t[moving]
-    k = int(np.argmax(np.abs(bdob).max(axis=1)))
-    phase = t[k] % 2.0  # time since the last start or reversal of the cycle (2 s moves)
-    centred = rob - rob.mean(axis=0)
     return {
         "bdob_peak_nm": float(np.abs(bdob).max()),
         "bdob_rms_nm": float(np.sqrt(np.mean(bdob**2))),
-        "rob_rms_nm": float(np.sqrt(np.mean(rob**2))),
-        "rob_fluctuation_rms_nm": float(np.sqrt(np.mean(centred**2))),
         "rob_swing_nm": [float(rob.min()), float(rob.max())],
-        "removed": 1.0 - float(np.sqrt(np.mean(bdob**2)) / np.sqrt(np.mean(rob**2))),
-        "removed_of_fluctuation": 1.0 - float(np.sqrt(np.mean(bdob**2)) / np.sqrt(np.mean(centred**2))),
-        "bdob_peak_after_start_s": float(min(phase, 2.0 - phase)),
         "bdob_alarms_at_1nm": bool(np.abs(bdob).max() > PAPER_EXP_THRESHOLD),
     }
 
 
 def experiment_gap(plants: list[int], cycles: int = 2) -> dict:
     """The experiment case's collision-free cycles (as `bdob_gym.paper.reproduce.experiment_case`, same robots
-    and seeds) with the sensor noise and the model error changed one at a time."""
+    and seeds) with the drive's velocity noise changed one step at a time (the model error's own share:
+    `bdob_gym.paper.reduction`)."""
     if not plants:
         raise ValueError("plants must not be empty")
     if not isinstance(cycles, int) or cycles < 1:
@@ -221,17 +213,6 @@ def experiment_gap(plants: list[int], cycles: int = 2) -> dict:
             ),
             ("no velocity noise", paper, dataclasses.replace(realistic, velocity_noise_rad_s=0.0)),
         ],
-        "model_error": [
-            ("paper (mass, inertia, CoM, friction, armature)", paper, realistic),
-            ("paper without Coulomb friction", dataclasses.replace(paper, coulomb_friction=0.0), realistic),
-            (
-                "mass and inertia only (the paper's statement)",
-                model_error_mod.ModelErrorSpec(
-                    mass_scale=paper.mass_scale, inertia_scale=paper.inertia_scale
-                ),
-                realistic,
-            ),
-        ],
     }
     out: dict = {"plants": len(plants), "cycles": cycles}
     done: dict = {}  # the reference case appears in both factors: run it once
@@ -244,15 +225,7 @@ def experiment_gap(plants: list[int], cycles: int = 2) -> dict:
             runs = done[key]
             summary = {
                 key: float(np.mean([r[key] for r in runs]))
-                for key in (
-                    "bdob_peak_nm",
-                    "bdob_rms_nm",
-                    "rob_rms_nm",
-                    "rob_fluctuation_rms_nm",
-                    "removed",
-                    "removed_of_fluctuation",
-                    "bdob_peak_after_start_s",
-                )
+                for key in ("bdob_peak_nm", "bdob_rms_nm")
             }
             summary["rob_swing_nm"] = [
                 float(min(r["rob_swing_nm"][0] for r in runs)),
@@ -334,21 +307,18 @@ def _sim_notes(sim: dict, met: dict[str, bool], gap: dict) -> list[str]:
 
 def _exp_notes(exp: dict, met: dict[str, bool], gap: dict) -> list[str]:
     s_real, s_low, s_none = gap["sensors"]
-    e_paper, e_nofric, e_mass = gap["model_error"]
     n = gap["plants"]
     lines = [
-        f"**Experiment case** (collision-free cycles of {n} robot(s), {gap['cycles']} cycle(s) each, one "
-        "cause changed at a time):",
+        f"**Experiment case** (collision-free cycles of {n} robot(s), {gap['cycles']} cycle(s) each, the "
+        "`paper` model error, the drive's velocity noise changed one step at a time):",
         "",
-        "| case | BdDOB peak (N m) | robots alarming at 1 N m | BdDOB RMS (N m) | ROB RMS (N m) | "
-        "ROB RMS without its mean (N m) | removed (RMS vs ROB) |",
-        "|---|---|---|---|---|---|---|",
+        "| case | BdDOB peak (N m) | robots alarming at 1 N m | BdDOB RMS (N m) |",
+        "|---|---|---|---|",
     ]
-    for row in gap["sensors"] + gap["model_error"][1:]:
+    for row in gap["sensors"]:
         lines.append(
             f"| {row['case']} | {row['bdob_peak_nm']:.2f} | {row['bdob_alarm_robots_at_1nm']} of {n} | "
-            f"{row['bdob_rms_nm']:.3f} | {row['rob_rms_nm']:.3f} | {row['rob_fluctuation_rms_nm']:.3f} | "
-            f"{100 * row['removed']:.0f} % |"
+            f"{row['bdob_rms_nm']:.3f} |"
         )
     lines.append("")
     if not met["exp_false_alarms"]:
@@ -367,16 +337,11 @@ def _exp_notes(exp: dict, met: dict[str, bool], gap: dict) -> list[str]:
         )
     if not met["exp_removed"]:
         lines.append(
-            f"- BdDOB removes {100 * exp['model_error_removed']:.0f} % (target 90 %). Without the `paper` "
-            f"preset's unmodelled Coulomb friction it removes {100 * e_nofric['removed']:.0f} %, with only "
-            f"the mass and inertia error the paper states {100 * e_mass['removed']:.0f} %. Friction is not "
-            "a trigonometric polynomial of q, so Table 1 does not bound it: it switches by up to 2 F_c as a "
-            "joint starts or reverses, when w_max and with it the corner are lowest (BdDOB's peak lies "
-            f"{e_paper['bdob_peak_after_start_s']:.2f} s after a start or reversal on average). Joint "
-            "torque sensors on the link side do not see the motor's and gear's friction, so the paper's arm "
-            "may have had less of it. Most of ROB's RMS is the torque-sensor offset: ROB swings "
+            "- The model error BdDOB removes is measured with each cause alone in the section \"Model-error "
+            "reduction by cause\" below (`bdob_gym.paper.reduction`): the old figure, with the sensors' "
+            "offsets in it, counted the offset that the band removes as model error removed. ROB swings "
             f"{exp['rob_swing_nm'][0]:.1f} .. {exp['rob_swing_nm'][1]:.1f} N m here against the paper's "
-            "-10 .. +2 N m; our keti7's model error moves ROB far less than the paper's arm did."
+            "-10 .. +2 N m: our keti7's model error moves ROB far less than the paper's arm did."
         )
     if not met["exp_detected"]:
         text = "; ".join(

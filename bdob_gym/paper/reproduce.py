@@ -29,7 +29,7 @@ from bdob_gym.detectors import StopRule
 from bdob_gym.envs.policy import DetectorPolicy
 from bdob_gym.envs.stop_signal import StopSignalEnv
 from bdob_gym.nominal import NominalModel
-from bdob_gym.paper import ablation, ablation_report, diagnosis
+from bdob_gym.paper import ablation, ablation_report, diagnosis, reduction
 from bdob_gym.robots import catalogue
 
 PAPER_SIM_THRESHOLDS = (0.02, 0.01)  # N m, joint 1 and 2 (paper section 4.1)
@@ -187,7 +187,7 @@ def experiment_case(
         contacts=hit_spec,
         default_steps=int(cycle_s * 1000),
     )
-    rob_fa, bdob_fa, bdob_cal_fa, rms_ratio, delays = 0, 0, 0, [], []
+    rob_fa, bdob_fa, bdob_cal_fa, delays = 0, 0, 0, []
     cycles, bdob_thresholds, swing = 0, [], []
     labelled: list[dict] = []  # every collision: its physics labels, detected or not, why not
     figure = None
@@ -211,11 +211,6 @@ def experiment_case(
         bdob_thresholds.append(float(np.max(rule.thresholds)))
         bdob_cal_fa += _events(test.recording.t, calibrated.evaluate(test.recording, terms).alarm)
         moving = test.recording.t > 0.5
-        rms_ratio.append(
-            float(
-                np.sqrt(np.mean(bdob_out.signal[moving] ** 2)) / np.sqrt(np.mean(rob_out.signal[moving] ** 2))
-            )
-        )
         swing.append([float(rob_out.signal[moving].min()), float(rob_out.signal[moving].max())])
         for k in range(collisions_per_robot):
             run = _record(hit_env, seed=30_000 + 100 * plant + k, plant_seed=plant)
@@ -293,7 +288,6 @@ def experiment_case(
         **_detection(labelled),
         "bdob_delay_ms_median": float(np.median(delays)) if delays else None,
         "bdob_delay_ms_p95": float(np.percentile(delays, 95)) if delays else None,
-        "model_error_removed": 1.0 - float(np.mean(rms_ratio)),
         "rob_swing_nm": [min(a for a, _ in swing), max(b for _, b in swing)],
         "stop_runs": sum(1 for _ in forces),
         "stopped_runs": len(stops),
@@ -406,8 +400,12 @@ def table1(duration_s: float) -> list[dict]:
 
 
 # -- report --------------------------------------------------------------------------------------------------
-def _targets(sim: dict, exp: dict, min_collisions: int = 20) -> list[tuple[str, str, str, str, bool]]:
-    """(quantity, paper, ours, target, met); ``min_collisions``: 20, fewer in the quick variant."""
+def _targets(
+    sim: dict, exp: dict, red: dict, min_collisions: int = 20
+) -> list[tuple[str, str, str, str, bool]]:
+    """(quantity, paper, ours, target, met); ``red``: `bdob_gym.paper.reduction.by_cause` under the
+    setup's sensors; ``min_collisions``: 20, fewer in the quick variant."""
+    alone, _, both, _ = red["rows"]
     f1, f2 = sim["rob_fluctuation_after_collision_nm"]
     r1, r2 = sim["bdob_over_rob_rms_outside_collision"]
     delay = exp["bdob_delay_ms_median"]
@@ -503,11 +501,20 @@ def _targets(sim: dict, exp: dict, min_collisions: int = 20) -> list[tuple[str, 
         ),
         _reaction_target(exp),
         (
-            "Exp: model-error effect removed by BdDOB (RMS, vs ROB)",
+            "Exp: model-error effect removed by BdDOB, model error alone (1 - RMS(BdDOB) / RMS(ROB), exact "
+            "sensors) [95 % interval]",
             "~90 %",
-            f"{100 * exp['model_error_removed']:.0f} %",
+            _pct_ci(alone, "rms_removed"),
             ">= 90 %",
-            exp["model_error_removed"] >= 0.9,
+            alone["rms_removed"] >= 0.9,
+        ),
+        (
+            "Exp: the paper's Fig. 5 reading, ROB's fluctuation band over the cycle (max - min) removed by "
+            "BdDOB, model error and the setup's sensors [95 % interval]",
+            "~90 % (ROB -10 .. +2 N m, BdDOB within about +-1 N m)",
+            f"{_pct_ci(both, 'band_removed')} (ROB's band {both['rob_band_nm']:.2f} N m per joint)",
+            ">= 90 %",
+            both["band_removed"] >= 0.9,
         ),
         (
             "Exp: torque-sensor offset at standstill (mean abs(signal), N m): ROB / BdDOB",
@@ -517,6 +524,11 @@ def _targets(sim: dict, exp: dict, min_collisions: int = 20) -> list[tuple[str, 
             exp["standstill_offset_bdob_nm"] < 0.1 * exp["standstill_offset_rob_nm"],
         ),
     ]
+
+
+def _pct_ci(row: dict, key: str) -> str:
+    low, high = row[key + "_ci"]
+    return f"{100 * row[key]:.0f} % [{100 * low:.0f}, {100 * high:.0f}]"
 
 
 def _detected(counts: dict) -> str:
@@ -719,6 +731,7 @@ def _met(targets: list, min_collisions: int) -> dict:
         "exp_stop",
         "exp_reactions",
         "exp_removed",
+        "exp_band",
         "exp_offset",
     )
     return {**{k: t[4] for k, t in zip(keys, targets, strict=True)}, "min_collisions": min_collisions}
@@ -830,7 +843,8 @@ def reproduce(out: Path | str, quick: bool = False, ablate: bool = True, progres
     out.mkdir(parents=True, exist_ok=True)
     sim_seeds = list(range(1, 3 if quick else 11))
     plants = list(range(1, 3 if quick else 6))
-    stage = _Stages(2 * len(SETUPS) + (6 if ablate else 4), progress)
+    stage = _Stages(3 * len(SETUPS) + (7 if ablate else 5), progress)
+    red_plants, red_cycles = ([1, 2, 3], 2) if quick else (list(range(1, 9)), 3)
     min_collisions = 10 if quick else 20
     setups: dict[str, dict] = {}
     sim_fig = exp_fig = None
@@ -848,11 +862,14 @@ def reproduce(out: Path | str, quick: bool = False, ablate: bool = True, progres
             sensors=setup.sensors,
         )
         exp_fig = fig if first else exp_fig
+        stage(f"{setup.label}: model-error reduction by cause, {len(red_plants)} physical robots")
+        red = reduction.by_cause(red_plants, red_cycles, sensors=setup.sensors)
         setups[setup.name] = {
             **dataclasses.asdict(setup),
             "simulation": sim,
             "experiment": exp,
-            "targets": _targets(sim, exp, min_collisions),
+            "reduction": red,
+            "targets": _targets(sim, exp, red, min_collisions),
         }
     ours = setups[SETUPS[0].name]
     sim, exp, targets = ours["simulation"], ours["experiment"], ours["targets"]
@@ -862,6 +879,8 @@ def reproduce(out: Path | str, quick: bool = False, ablate: bool = True, progres
     sim_gap = diagnosis.simulation_gap(sim_seeds)
     stage("diagnosis of the experiment case")
     exp_gap = diagnosis.experiment_gap(plants[:1] if quick else plants[:3], cycles=1 if quick else 2)
+    stage(f"where BdDOB leaves model error, {len(red_plants)} physical robots")
+    where = reduction.where_it_stays(red_plants, red_cycles)
     rows, datasets = [], []
     if ablate:
         setup = ABLATION_QUICK if quick else ABLATION_FULL
@@ -882,11 +901,13 @@ def reproduce(out: Path | str, quick: bool = False, ablate: bool = True, progres
         "scorecard": card,
         "table1": table,
         "diagnosis": {"simulation": sim_gap, "experiment": exp_gap},
+        "where_model_error_stays": where,
         "ablation": rows,
     }
     write_atomic(out / "paper.json", json.dumps(result, indent=1))
     _figures(out, sim_fig, exp_fig, table)
     figures = ["fig2_simulation.png", "fig5_experiment.png", "table1_spectrum.png"]
+    figures.append(reduction.plot(out, where).name)
     if rows:
         figures += [p.name for p in ablation_report.plots(out, rows)]
     command = f"bdob-gym reproduce{' --quick' if quick else ''} --out {out}"
@@ -914,6 +935,7 @@ def reproduce(out: Path | str, quick: bool = False, ablate: bool = True, progres
     lines += setup_notes(setups)
     lines += diagnosis.notes(sim, exp, _met(targets, min_collisions), sim_gap, exp_gap)
     lines += _stop_note(exp)
+    lines += reduction.notes(ours["reduction"], where)
     lines += [
         "## Table 1: frequency boundary (model error `paper`, constant joint speeds, w_max = 1 rad/s)",
         "",
