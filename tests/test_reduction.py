@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bdob_gym import sensors
-from bdob_gym.paper import reduction
+from bdob_gym.paper import reduction, reduction_report
 
 DT = 1e-3
 
@@ -122,10 +122,10 @@ def test_where_it_stays_notes_and_plot(tmp_path):
     rms_alone = [c["alone"]["bdob_rms_nm"] for c in wr["causes"]]
     assert rms_alone == sorted(rms_alone, reverse=True)
     _finite_rows([c["alone"] for c in wr["causes"]])
-    lines = reduction.notes(bc, wr)
+    lines = reduction_report.notes(bc, wr)
     assert any(line.startswith("| model error alone |") for line in lines)
     assert any(line.startswith("**Conclusion.**") for line in lines)
-    path = reduction.plot(tmp_path, wr)
+    path = reduction_report.plot(tmp_path, wr)
     assert path.exists() and path.stat().st_size > 10_000
     with pytest.raises(ValueError):
         reduction.where_it_stays([0], cycles=1)

@@ -194,7 +194,7 @@ def _exp_episode(robot, nominal, error, sensor_spec, plant: int, cycles: int) ->
 def experiment_gap(plants: list[int], cycles: int = 2) -> dict:
     """The experiment case's collision-free cycles (as `bdob_gym.paper.reproduce.experiment_case`, same robots
     and seeds) with the drive's velocity noise changed one step at a time (the model error's own share:
-    `bdob_gym.paper.reduction`)."""
+    `bdob_gym.paper.reduction`, `bdob_gym.paper.reduction_report`)."""
     if not plants:
         raise ValueError("plants must not be empty")
     if not isinstance(cycles, int) or cycles < 1:
@@ -223,10 +223,7 @@ def experiment_gap(plants: list[int], cycles: int = 2) -> dict:
             if key not in done:
                 done[key] = [_exp_episode(robot, nominal, error, spec, p, cycles) for p in plants]
             runs = done[key]
-            summary = {
-                key: float(np.mean([r[key] for r in runs]))
-                for key in ("bdob_peak_nm", "bdob_rms_nm")
-            }
+            summary = {key: float(np.mean([r[key] for r in runs])) for key in ("bdob_peak_nm", "bdob_rms_nm")}
             summary["rob_swing_nm"] = [
                 float(min(r["rob_swing_nm"][0] for r in runs)),
                 float(max(r["rob_swing_nm"][1] for r in runs)),
@@ -337,7 +334,7 @@ def _exp_notes(exp: dict, met: dict[str, bool], gap: dict) -> list[str]:
         )
     if not met["exp_removed"]:
         lines.append(
-            "- The model error BdDOB removes is measured with each cause alone in the section \"Model-error "
+            '- The model error BdDOB removes is measured with each cause alone in the section "Model-error '
             "reduction by cause\" below (`bdob_gym.paper.reduction`): the old figure, with the sensors' "
             "offsets in it, counted the offset that the band removes as model error removed. ROB swings "
             f"{exp['rob_swing_nm'][0]:.1f} .. {exp['rob_swing_nm'][1]:.1f} N m here against the paper's "

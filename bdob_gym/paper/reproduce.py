@@ -29,7 +29,7 @@ from bdob_gym.detectors import StopRule
 from bdob_gym.envs.policy import DetectorPolicy
 from bdob_gym.envs.stop_signal import StopSignalEnv
 from bdob_gym.nominal import NominalModel
-from bdob_gym.paper import ablation, ablation_report, diagnosis, reduction
+from bdob_gym.paper import ablation, ablation_report, diagnosis, reduction, reduction_report
 from bdob_gym.robots import catalogue
 
 PAPER_SIM_THRESHOLDS = (0.02, 0.01)  # N m, joint 1 and 2 (paper section 4.1)
@@ -907,7 +907,7 @@ def reproduce(out: Path | str, quick: bool = False, ablate: bool = True, progres
     write_atomic(out / "paper.json", json.dumps(result, indent=1))
     _figures(out, sim_fig, exp_fig, table)
     figures = ["fig2_simulation.png", "fig5_experiment.png", "table1_spectrum.png"]
-    figures.append(reduction.plot(out, where).name)
+    figures.append(reduction_report.plot(out, where).name)
     if rows:
         figures += [p.name for p in ablation_report.plots(out, rows)]
     command = f"bdob-gym reproduce{' --quick' if quick else ''} --out {out}"
@@ -935,7 +935,7 @@ def reproduce(out: Path | str, quick: bool = False, ablate: bool = True, progres
     lines += setup_notes(setups)
     lines += diagnosis.notes(sim, exp, _met(targets, min_collisions), sim_gap, exp_gap)
     lines += _stop_note(exp)
-    lines += reduction.notes(ours["reduction"], where)
+    lines += reduction_report.notes(ours["reduction"], where)
     lines += [
         "## Table 1: frequency boundary (model error `paper`, constant joint speeds, w_max = 1 rad/s)",
         "",
