@@ -34,6 +34,7 @@ from bdob_gym.robots import catalogue
 
 PAPER_SIM_THRESHOLDS = (0.02, 0.01)  # N m, joint 1 and 2 (paper section 4.1)
 PAPER_EXP_THRESHOLD = 1.0  # N m (paper section 4.2)
+SIM_U_VALUES = (2.0, 20.0, 100.0)  # rad/s: BdDOB's corner at standstill, default first (the paper gives none)
 
 
 @dataclass(frozen=True)
@@ -94,8 +95,8 @@ def simulation_case(seeds: list[int], controller_model: str = "nominal") -> tupl
         )
         for error in ("paper_sim", "exact")
     )
-    rob_fluct, ratio, floor, false_alarms, detected, delays = [], [], [], 0, 0, []
-    exact_false_alarms = 0
+    rob_fluct, ratio, false_alarms, detected, delays = [], [], 0, 0, []
+    by_U: dict[float, dict] = {}
     figure = None
     for seed in seeds:
         run = _record(env, seed)
@@ -118,11 +119,16 @@ def simulation_case(seeds: list[int], controller_model: str = "nominal") -> tupl
         twin = _record(exact_env, seed)
         twin_t, twin_c = twin.recording.t, twin.contacts[0]
         twin_inside = (twin_t >= twin_c.onset) & (twin_t <= twin_c.end + 0.1)
-        twin_out = detectors.make(
-            "bdob", robot, nominal=nominal, stop=StopRule(thresholds=PAPER_SIM_THRESHOLDS)
-        ).evaluate(twin.recording)
-        floor.append(np.sqrt(np.mean(twin_out.signal[~twin_inside] ** 2, axis=0)) / rob_outside)
-        exact_false_alarms += int(np.any(twin_out.alarm & ~twin_inside))
+        for U in SIM_U_VALUES:  # the same recordings with other corners at standstill
+            entry = by_U.setdefault(
+                U, {"ratio": [], "false_alarms": 0, "exact_ratio": [], "exact_false_alarms": 0}
+            )
+            for record, outside, tag in ((rec, ~inside, ""), (twin.recording, ~twin_inside, "exact_")):
+                y = detectors.make(
+                    "bdob", robot, nominal=nominal, U=U, stop=StopRule(thresholds=PAPER_SIM_THRESHOLDS)
+                ).evaluate(record)
+                entry[tag + "ratio"].append(np.sqrt(np.mean(y.signal[outside] ** 2, axis=0)) / rob_outside)
+                entry[tag + "false_alarms"] += int(np.any(y.alarm & outside))
         false_alarms += int(np.any(out.alarm & ~inside))
         hits = np.flatnonzero(out.alarm & inside)
         if len(hits):
@@ -135,8 +141,20 @@ def simulation_case(seeds: list[int], controller_model: str = "nominal") -> tupl
         "controller_model": controller_model,
         "rob_fluctuation_after_collision_nm": np.mean(rob_fluct, axis=0).tolist(),
         "bdob_over_rob_rms_outside_collision": np.mean(ratio, axis=0).tolist(),
-        "bdob_over_rob_rms_outside_collision_exact_model": np.mean(floor, axis=0).tolist(),
-        "bdob_false_alarm_episodes_exact_model": exact_false_alarms,
+        "bdob_over_rob_rms_outside_collision_exact_model": np.mean(
+            by_U[SIM_U_VALUES[0]]["exact_ratio"], axis=0
+        ).tolist(),
+        "bdob_false_alarm_episodes_exact_model": by_U[SIM_U_VALUES[0]]["exact_false_alarms"],
+        "by_U": [
+            {
+                "U": U,
+                "bdob_over_rob_rms_outside_collision": np.mean(e["ratio"], axis=0).tolist(),
+                "bdob_false_alarm_episodes": e["false_alarms"],
+                "exact_model_bdob_over_rob_rms_outside_collision": np.mean(e["exact_ratio"], axis=0).tolist(),
+                "exact_model_bdob_false_alarm_episodes": e["exact_false_alarms"],
+            }
+            for U, e in by_U.items()
+        ],
         "bdob_false_alarm_episodes": false_alarms,
         "bdob_detected": detected,
         "bdob_delay_ms_median": float(np.median(delays)) if delays else None,
@@ -192,7 +210,8 @@ def experiment_case(
     labelled: list[dict] = []  # every collision: its physics labels, detected or not, why not
     figure = None
     # closed loop: stop delay from the first collision (ms); its (open, closed, limit) force, N
-    stops, forces, first_detected, detected_not_stopped, stopped_before = [], [], 0, 0, 0
+    stops, forces, first_detected, detected_not_stopped = [], [], 0, 0
+    stopped_before: list[float] = []  # the stop times (s from the episode's start) of runs stopped early
     by_reaction: dict[str, list[float]] = {}  # reaction -> the first collision's peak force per run, N
     for plant in robots_instances:
         calib = _record(free_env, seed=10_000 + plant, plant_seed=plant)
@@ -208,7 +227,7 @@ def experiment_case(
         bdob_fa += _events(test.recording.t, bdob_out.alarm)
         calibrated = detectors.make("bdob", robot, nominal=nominal)
         rule = detectors.calibrate(calibrated, [(calib.recording, cal_terms)])
-        bdob_thresholds.append(float(np.max(rule.thresholds)))
+        bdob_thresholds.append(np.asarray(rule.thresholds, dtype=float))
         bdob_cal_fa += _events(test.recording.t, calibrated.evaluate(test.recording, terms).alarm)
         moving = test.recording.t > 0.5
         swing.append([float(rob_out.signal[moving].min()), float(rob_out.signal[moving].max())])
@@ -251,8 +270,8 @@ def experiment_case(
             stopped = closed.stop_time is not None and closed.stop_time >= first.onset
             if stopped:
                 stops.append((closed.stop_time - first.onset) * 1e3)
-            early = closed.stop_time is not None and closed.stop_time < first.onset  # a false alarm first
-            stopped_before += early
+            if closed.stop_time is not None and closed.stop_time < first.onset:  # a false alarm first
+                stopped_before.append(closed.stop_time)
             window = (t >= first.onset) & (t <= window_end)
             if np.any(out.alarm & window):
                 first_detected += 1
@@ -283,7 +302,9 @@ def experiment_case(
         "collision_free_cycles": cycles,
         "rob_false_alarms_at_1nm": rob_fa,
         "bdob_false_alarms_at_1nm": bdob_fa,
-        "bdob_calibrated_threshold_nm_max": max(bdob_thresholds),
+        "bdob_calibrated_threshold_nm_max": float(np.max(bdob_thresholds)),
+        "bdob_calibrated_threshold_nm_min": float(np.min(bdob_thresholds)),
+        "bdob_calibrated_threshold_lowest_joint": int(np.argmin(np.min(bdob_thresholds, axis=0))) + 1,
         "bdob_false_alarms_calibrated": bdob_cal_fa,
         **_detection(labelled),
         "bdob_delay_ms_median": float(np.median(delays)) if delays else None,
@@ -293,7 +314,8 @@ def experiment_case(
         "stopped_runs": len(stops),
         "first_collision_detected_runs": first_detected,
         "detected_not_stopped_runs": detected_not_stopped,
-        "stopped_before_first_collision_runs": stopped_before,
+        "stopped_before_first_collision_runs": len(stopped_before),
+        "stopped_before_first_collision_at_s": stopped_before,
         "stop_delay_ms_median": float(np.median(stops)) if stops else None,
         "first_collision_peak_n_median_open_closed": (
             [float(np.median([f[0] for f in forces])), float(np.median([f[1] for f in forces]))]
@@ -769,16 +791,43 @@ def setup_notes(setups: dict[str, dict]) -> list[str]:
         f"- **Experiment, motor-side encoder velocity.** BdDOB at 1 N m false-alarms on "
         f"{exp_l['bdob_false_alarms_at_1nm']} of {exp_l['collision_free_cycles']} collision-free cycles "
         f"(ours {exp_o['bdob_false_alarms_at_1nm']}), ROB on {exp_l['rob_false_alarms_at_1nm']} (ours "
-        f"{exp_o['rob_false_alarms_at_1nm']}); the calibrated threshold is up to "
+        f"{exp_o['rob_false_alarms_at_1nm']}). The calibrated thresholds lie between "
+        f"{exp_l['bdob_calibrated_threshold_nm_min']:.2f} and "
         f"{exp_l['bdob_calibrated_threshold_nm_max']:.2f} N m (ours "
-        f"{exp_o['bdob_calibrated_threshold_nm_max']:.2f}), and BdDOB detects "
+        f"{exp_o['bdob_calibrated_threshold_nm_min']:.2f} to "
+        f"{exp_o['bdob_calibrated_threshold_nm_max']:.2f}; the lowest on joint "
+        f"{exp_l['bdob_calibrated_threshold_lowest_joint']}), and BdDOB detects "
         f"{exp_l['bdob_detected']} of {exp_l['collisions']} collisions on the distal links (ours "
         f"{exp_o['bdob_detected']} of {exp_o['collisions']}) and {exp_l['all_links']['detected']} of "
         f"{exp_l['all_links']['collisions']} on every link (ours {exp_o['all_links']['detected']} of "
         f"{exp_o['all_links']['collisions']}).",
-        "",
     ]
-    return text
+    early = exp_l.get("stopped_before_first_collision_at_s") or []
+    if early:
+        text.append(
+            f"- In the loop, {len(early)} of {exp_l['stop_runs']} collision runs stopped before their first "
+            f"collision, on a false alarm, at {min(early):.3f} to {max(early):.3f} s after the episode's "
+            f"start (ours: {exp_o['stopped_before_first_collision_runs']}). Each collision run starts the "
+            "motion afresh while the thresholds were calibrated on one collision-free episode per robot, "
+            "with one start in it: thresholds this tight (the sensor noise they sit above is low) leave "
+            "the start's transient too little room."
+        )
+    U_rows = sim_l["by_U"]
+    text.append(
+        "- The corner at standstill in the simulation with the true-model controller (the paper gives no "
+        "U): "
+        + "; ".join(
+            f"U = {r['U']:g} rad/s: BdDOB / ROB outside the collision "
+            + " / ".join(f"{x:.2f}" for x in r["bdob_over_rob_rms_outside_collision"])
+            + f" (exact model {r['exact_model_bdob_over_rob_rms_outside_collision'][0]:.2f} / "
+            f"{r['exact_model_bdob_over_rob_rms_outside_collision'][1]:.2f}), false alarms in "
+            f"{r['bdob_false_alarm_episodes']} of {sim_l['seeds']} episodes (exact model "
+            f"{r['exact_model_bdob_false_alarm_episodes']})"
+            for r in U_rows
+        )
+        + "."
+    )
+    return [*text, ""]
 
 
 def scorecard(setups: dict[str, dict]) -> list[dict]:
