@@ -165,7 +165,14 @@ def test_episode_pictures(tmp_path):
     from PIL import Image
 
     assert Image.open(strip).size[0] > Image.open(strip).size[1]
-    assert Image.open(gif).n_frames == len(frames)
+    # Pillow merges identical consecutive frames (the shipped arms' plain hulls can render a still arm
+    # pixel for pixel) and adds up their durations: the GIF lasts one frame period per frame
+    animation = Image.open(gif)
+    durations = []
+    for i in range(animation.n_frames):
+        animation.seek(i)
+        durations.append(animation.info["duration"])
+    assert 2 <= animation.n_frames <= len(frames) and sum(durations) == 100 * len(frames)
 
 
 TINY_ARGS = [
