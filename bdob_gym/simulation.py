@@ -214,7 +214,10 @@ class ArmSimulation:
         # t_0 is the true inverse dynamics, and the controller's integral holds what the model lacks.
         tau0 = self.plant.inverse_dynamics(q0, dq0, ddq0)
         self.plant.tau_J[:] = tau0
-        self.controller.settle(self._controller_terms(self.nominal.terms(q0, dq0), q0, dq0), ddq0, tau0)
+        terms0 = self.nominal.terms(q0, dq0)
+        if self.controller_model == "true":
+            terms0 = self._controller_terms(terms0, q0, dq0)
+        self.controller.settle(terms0, ddq0, tau0)
         self.sensors.reset(sensor_rng, self.horizon_s, instance_rng)
         self.step_index = 0
         self._finite = {}
