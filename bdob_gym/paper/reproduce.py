@@ -293,9 +293,13 @@ def experiment_case(
                     peak = next((c.peak_force for c in other.contacts if c.collision), None)
                 if peak is not None:
                     by_reaction.setdefault(name, []).append(peak)
-            if figure is None:
+            # the figure (the paper's Fig. 5): the first detected collision on a distal link
+            shown = [
+                c for c, r in zip(hits, labelled[-len(hits) :], strict=True) if r["detected"] and r["distal"]
+            ]
+            if figure is None and shown:
                 rob_sig = detectors.make("rob", robot, nominal=nominal).evaluate(run.recording).signal
-                figure = [t, run.recording.tau, rob_sig, out.signal, rule.thresholds, hits[0]]
+                figure = [t, run.recording.tau, rob_sig, out.signal, rule.thresholds, shown[0]]
     standstill = _standstill_offsets(robot, nominal, robots_instances)
     result = {
         "robots": len(robots_instances),
