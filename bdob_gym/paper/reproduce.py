@@ -772,6 +772,7 @@ def setup_notes(setups: dict[str, dict]) -> list[str]:
     exp_o, exp_l = ours["experiment"], likely["experiment"]
     r_o, r_l = sim_o["bdob_over_rob_rms_outside_collision"], sim_l["bdob_over_rob_rms_outside_collision"]
     floor = sim_l["bdob_over_rob_rms_outside_collision_exact_model"]
+    floor_o = sim_o["bdob_over_rob_rms_outside_collision_exact_model"]
     f_o, f_l = sim_o["rob_fluctuation_after_collision_nm"], sim_l["rob_fluctuation_after_collision_nm"]
     text = [
         "## The paper's likely setup beside ours",
@@ -782,16 +783,13 @@ def setup_notes(setups: dict[str, dict]) -> list[str]:
         f"{sim_l['bdob_false_alarm_episodes']} of {sim_l['seeds']} episodes false-alarm at 0.02 / 0.01 N m "
         f"(ours {sim_o['bdob_false_alarm_episodes']}; with the exact model "
         f"{sim_l['bdob_false_alarm_episodes_exact_model']}). The same seeds with the exact model, where "
-        f"there is no model error at all, give {floor[0]:.3f} / {floor[1]:.3f} of that ROB RMS: the band's "
-        "own response to the impact (a first-order high-pass leaves a tail that decays with its corner, "
-        "U = 2 rad/s at rest, a 0.5 s time constant), which lies outside the 0.1 s after the contact that "
-        "the target's window excludes. "
-        + (
-            "That tail is most of BdDOB's RMS outside the collision here, so the ratio target measures the "
-            "impact's tail more than the model error."
-            if floor[0] >= 0.5 * r_l[0]
-            else "Most of BdDOB's RMS outside the collision is model error, not that tail."
-        ),
+        f"there is no model error at all, give {floor[0]:.3f} / {floor[1]:.3f} of that ROB RMS (ours "
+        f"{floor_o[0]:.3f} / {floor_o[1]:.3f}): the band's own response to the impact (a first-order "
+        "high-pass leaves a tail that decays with its corner, U = 2 rad/s at rest, a 0.5 s time "
+        "constant), which lies outside the 0.1 s after the contact that the target's window excludes. "
+        + f"On joint 1 the exact-model run carries about {100 * _tail_share(floor, r_l):.0f} % of the energy "
+        f"BdDOB shows outside the collision here, {100 * _tail_share(floor_o, r_o):.0f} % in ours."
+        + " The ratio target therefore mixes the model error with the impact's own tail.",
         f"- **Experiment, motor-side encoder velocity.** BdDOB at 1 N m false-alarms on "
         f"{exp_l['bdob_false_alarms_at_1nm']} of {exp_l['collision_free_cycles']} collision-free cycles "
         f"(ours {exp_o['bdob_false_alarms_at_1nm']}), ROB on {exp_l['rob_false_alarms_at_1nm']} (ours "
@@ -832,6 +830,12 @@ def setup_notes(setups: dict[str, dict]) -> list[str]:
         + "."
     )
     return [*text, ""]
+
+
+def _tail_share(floor: list[float], ratio: list[float]) -> float:
+    """The share of BdDOB's energy outside the collision (joint 1) that its exact-model twin also shows:
+    (floor / ratio)^2, both relative to the same ROB RMS, capped at 1."""
+    return min(1.0, (floor[0] / ratio[0]) ** 2) if ratio[0] > 0 else float("nan")
 
 
 def scorecard(setups: dict[str, dict]) -> list[dict]:
