@@ -153,3 +153,37 @@ def test_shipped_arm_touches_a_body_part_as_robosuites_does(arms):
         compared += int((shallow & (distances[0] < GAP_MAX)).sum())
         np.testing.assert_allclose(distances[1][shallow], distances[0][shallow], rtol=0, atol=1e-7)
     assert compared > 100
+
+
+def test_a_ray_at_a_shipped_link_stops_at_its_hull(arms):
+    """The contact driver aims a body part with `mj_rayMesh` at the link's mesh. A ray from outside meets
+    the hull no later than the full mesh (the hull holds the mesh), and on a concave mesh earlier: this is
+    why the same seeds place contacts elsewhere on the shipped arms than on robosuite's files
+    (docs/learned.md); on convex meshes the two agree."""
+    _, ours, scene_theirs, scene_ours = arms
+    data = [mujoco.MjData(s.model) for s in (scene_theirs, scene_ours)]
+    for scene, d in zip((scene_theirs, scene_ours), data, strict=True):
+        _set(scene, d, ours.home, np.zeros(ours.dof))
+    rng = np.random.default_rng(11)
+    earlier = rays = 0
+    for g_theirs, g_ours in zip(scene_theirs.robot_geom_ids, scene_ours.robot_geom_ids, strict=True):
+        if scene_ours.model.geom_type[g_ours] != mujoco.mjtGeom.mjGEOM_MESH:
+            continue
+        centre = data[1].geom_xpos[g_ours]
+        reach = 2 * scene_ours.model.geom_rbound[g_ours] + 0.1
+        for _ in range(20):
+            direction = rng.normal(size=3)
+            direction /= np.linalg.norm(direction)
+            start = centre + reach * direction
+            hit_theirs = mujoco.mj_rayMesh(scene_theirs.model, data[0], g_theirs, start, -direction)
+            hit_ours = mujoco.mj_rayMesh(scene_ours.model, data[1], g_ours, start, -direction)
+            if hit_theirs < 0:
+                continue  # the ray passes through a hole of the full mesh
+            assert 0 <= hit_ours <= hit_theirs + 1e-7
+            rays += 1
+            earlier += hit_ours < hit_theirs - 1e-6
+    assert rays > 50
+    if ours.name == "ur5e":  # its collision meshes are convex already
+        assert earlier == 0
+    else:
+        assert earlier > 0
