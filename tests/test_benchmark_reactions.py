@@ -95,3 +95,18 @@ def test_reaction_harm_on_constructed_rows():
         scoring.SuiteData([*rows[:6], *(_row(f"t{e}", None) for e in range(6, 12))]), "d", "soft"
     )
     assert mixed["safety_score"]["value"] == pytest.approx(1 - (6 * 5 + 6 * 10) / (12 * 20))
+
+
+def test_score_scenario_closes_its_branching_when_a_closed_loop_fails(first_alarm, monkeypatch):
+    """The recording's environment is closed whatever happens while the closed loops run."""
+    closed: list[bool] = []
+
+    def broken(self, *args, **kwargs):
+        raise RuntimeError("closed loop failed")
+
+    monkeypatch.setattr(episodes.Branching, "closed_loops", broken)
+    monkeypatch.setattr(episodes.Branching, "close", lambda self: closed.append(True))
+    calibration = {"thresholds": {"rob": THRESHOLDS.tolist()}, "errors": {}}
+    with pytest.raises(RuntimeError, match="closed loop failed"):
+        runner.score_scenario(SCENARIO, ["rob"], calibration, "all")
+    assert closed == [True]

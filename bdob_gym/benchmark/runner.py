@@ -196,76 +196,80 @@ def score_scenario(
         recorded = branching.episode
     else:
         recorded = episodes.run(scenario)
-    t_record = time.perf_counter() - started
-    robot, nominal = episodes.robot_and_nominal(scenario)
-    rec = recorded.recording
-    terms = nominal.terms_batch(rec.q, rec.dq)
-    rows: dict[str, dict] = {}
-    first_alarm: dict[str, int | None] = {}
-    for name in detector_names:
-        row = {
-            "scenario": scenario.to_dict(),
-            "key": scenario.key,
-            "split": scenario.split,
-            "detector": name,
-            "status": "ok",
-            "calibrated": name not in calibration.get("fixed", []),
-        }
-        try:
-            if name not in thresholds:
-                raise RuntimeError(f"calibration failed: {errors.get(name, 'no thresholds')}")
-            th = np.array(thresholds[name])
-            det = detectors.make(name, robot, nominal=nominal, stop=StopRule(thresholds=th))
-            replay = _replay(det, recorded, terms, th)
-            first_alarm[name] = replay.pop("first_alarm")
-            row.update(replay)
-        except Exception as exc:  # recorded as failed on this episode, with its error
-            row.update(
-                status="failed", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc(limit=3)
-            )
-        row["record_s"] = t_record
-        rows[name] = row
-    collisions = [c for c in recorded.contacts if c.collision]
-    if stored is not None:
-        first_alarm = {
-            name: k
-            for name, k in first_alarm.items()
-            if not _keep_closed(stored.get(name), rows[name], rec.t, k)
-        }
-    if collisions and first_alarm:
-
-        def make(name: str):
-            th = np.array(thresholds[name])
-            return detectors.make(name, robot, nominal=nominal, stop=StopRule(thresholds=th))
-
-        started = time.perf_counter()
-        needed = _needs_closed_loop(scenario, collisions, closed_loop)
-        if not needed:
-            closed = dict.fromkeys(first_alarm, recorded)
-        elif branching is not None:
-            closed = branching.closed_loops(first_alarm)
-        else:  # another backend's tasks (robosuite), which cannot branch: rerun with the detector
-            closed = {name: episodes.closed_loop(scenario, make(name)) for name in first_alarm}
-        elapsed = time.perf_counter() - started
-        by_reaction = {DEFAULT_REACTION: closed}
-        for reaction in reactions:
-            if reaction not in by_reaction:  # (other backends take no reactions: `run`)
-                by_reaction[reaction] = (
-                    branching.closed_loops(first_alarm, reaction, make) if needed else closed
+    try:
+        t_record = time.perf_counter() - started
+        robot, nominal = episodes.robot_and_nominal(scenario)
+        rec = recorded.recording
+        terms = nominal.terms_batch(rec.q, rec.dq)
+        rows: dict[str, dict] = {}
+        first_alarm: dict[str, int | None] = {}
+        for name in detector_names:
+            row = {
+                "scenario": scenario.to_dict(),
+                "key": scenario.key,
+                "split": scenario.split,
+                "detector": name,
+                "status": "ok",
+                "calibrated": name not in calibration.get("fixed", []),
+            }
+            try:
+                if name not in thresholds:
+                    raise RuntimeError(f"calibration failed: {errors.get(name, 'no thresholds')}")
+                th = np.array(thresholds[name])
+                det = detectors.make(name, robot, nominal=nominal, stop=StopRule(thresholds=th))
+                replay = _replay(det, recorded, terms, th)
+                first_alarm[name] = replay.pop("first_alarm")
+                row.update(replay)
+            except Exception as exc:  # recorded as failed on this episode, with its error
+                row.update(
+                    status="failed",
+                    error=f"{type(exc).__name__}: {exc}",
+                    traceback=traceback.format_exc(limit=3),
                 )
-        for reaction, episodes_of in by_reaction.items():
-            for name, episode in episodes_of.items():
-                entry = _closed(episode, collisions, rows[name]["collisions"], rec.t, first_alarm[name])
-                if episode is recorded:
-                    entry["source"] = "open loop"
-                if reaction == DEFAULT_REACTION:
-                    rows[name]["closed"] = entry
-                if reaction in reactions:
-                    rows[name].setdefault("reactions", {})[reaction] = entry
-        for name in closed:
-            rows[name]["closed_loop_s"] = elapsed / len(closed)
-    if branching is not None:
-        branching.close()
+            row["record_s"] = t_record
+            rows[name] = row
+        collisions = [c for c in recorded.contacts if c.collision]
+        if stored is not None:
+            first_alarm = {
+                name: k
+                for name, k in first_alarm.items()
+                if not _keep_closed(stored.get(name), rows[name], rec.t, k)
+            }
+        if collisions and first_alarm:
+
+            def make(name: str):
+                th = np.array(thresholds[name])
+                return detectors.make(name, robot, nominal=nominal, stop=StopRule(thresholds=th))
+
+            started = time.perf_counter()
+            needed = _needs_closed_loop(scenario, collisions, closed_loop)
+            if not needed:
+                closed = dict.fromkeys(first_alarm, recorded)
+            elif branching is not None:
+                closed = branching.closed_loops(first_alarm)
+            else:  # another backend's tasks (robosuite), which cannot branch: rerun with the detector
+                closed = {name: episodes.closed_loop(scenario, make(name)) for name in first_alarm}
+            elapsed = time.perf_counter() - started
+            by_reaction = {DEFAULT_REACTION: closed}
+            for reaction in reactions:
+                if reaction not in by_reaction:  # (other backends take no reactions: `run`)
+                    by_reaction[reaction] = (
+                        branching.closed_loops(first_alarm, reaction, make) if needed else closed
+                    )
+            for reaction, episodes_of in by_reaction.items():
+                for name, episode in episodes_of.items():
+                    entry = _closed(episode, collisions, rows[name]["collisions"], rec.t, first_alarm[name])
+                    if episode is recorded:
+                        entry["source"] = "open loop"
+                    if reaction == DEFAULT_REACTION:
+                        rows[name]["closed"] = entry
+                    if reaction in reactions:
+                        rows[name].setdefault("reactions", {})[reaction] = entry
+            for name in closed:
+                rows[name]["closed_loop_s"] = elapsed / len(closed)
+    finally:  # the branch's worker state goes, whatever happened above
+        if branching is not None:
+            branching.close()
     for row in rows.values():
         if row["status"] == "ok" and "closed" not in row:
             row["closed"] = {"stop_time": None, "collisions": []}
