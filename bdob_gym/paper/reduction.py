@@ -260,6 +260,17 @@ def _public(row: dict) -> dict:
     return {k: v for k, v in row.items() if not k.startswith("_")}
 
 
+def _header(plants: list[int], cycles: int, bench: _Bench) -> dict:
+    """What every result of this module states first: the arm, its task, the robots and cycles."""
+    return {
+        "robot": "keti7",
+        "task": "paper_cycle",
+        "plants": plants,
+        "cycles": cycles,
+        "cycle_s": bench.period,
+    }
+
+
 def by_cause(
     plants: list[int],
     cycles: int = 3,
@@ -296,11 +307,7 @@ def by_cause(
     alone, both = rows[0], rows[2]
     inflation = both["_boot_rms_removed"] - alone["_boot_rms_removed"]
     return {
-        "robot": "keti7",
-        "task": "paper_cycle",
-        "plants": plants,
-        "cycles": cycles,
-        "cycle_s": bench.period,
+        **_header(plants, cycles, bench),
         "sensors": sensors if isinstance(sensors, str) else "custom",
         "bootstrap": f"{n_boot} resamples of the {len(plants)} physical robots, seed {seed}",
         "rows": [_public(r) for r in rows],
@@ -470,11 +477,7 @@ def where_it_stays(
         )
     causes.sort(key=lambda c: -c["alone"]["bdob_rms_nm"])
     return {
-        "robot": "keti7",
-        "task": "paper_cycle",
-        "plants": plants,
-        "cycles": cycles,
-        "cycle_s": bench.period,
+        **_header(plants, cycles, bench),
         "slow_share": slow_share,
         "rest_rad_s": rest_rad_s,
         "rest_hold_s": rest_hold_s,
