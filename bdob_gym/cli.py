@@ -1,12 +1,11 @@
-"""Command line: ``bdob-gym list | bench | leaderboard | score | reproduce | train | evaluate | dataset |
-fit | check-robot | demo``
+"""Command line: ``bdob-gym list | bench | leaderboard | calibrate | score | reproduce | train | evaluate |
+dataset | fit | check-robot | demo``
 (also ``python -m bdob_gym``)."""
 
 from __future__ import annotations
 
 import argparse
 import errno
-import json
 import logging
 import os
 import sys
@@ -23,7 +22,8 @@ EXAMPLES = """examples:
   bdob-gym bench --suite quick --detectors rob,bdob,my_pkg.det:MyDetector --out runs/mine
   bdob-gym bench --suite quick --executor ray --address auto --out runs/ray
   bdob-gym leaderboard runs/quick                                 tables and plots from results
-  bdob-gym score --log my_robot.csv --robot panda                 score detectors on a real log
+  bdob-gym calibrate --log free.csv --robot panda --out th.json    thresholds from collision-free logs
+  bdob-gym score --log my_robot.csv --robot panda --thresholds th.json   score detectors on a real log
   bdob-gym reproduce --quick --out runs/repro                    the paper's numbers beside ours
   bdob-gym train --env bdob_gym/PandaReach-v0 --algo ppo --detector bdob --out runs/rl/ppo
   bdob-gym evaluate runs/rl/ppo/model.zip --detector rob --strip strip.png
@@ -134,63 +134,6 @@ def _leaderboard(args) -> None:
     _print_table(folder, report.write(folder, plots=not args.no_plots))
 
 
-def _score(args) -> None:
-    import numpy as np
-
-    from bdob_gym import detectors, logs, robots
-    from bdob_gym.detectors import StopRule, calibrate
-
-    if args.out and Path(args.out).is_dir():
-        raise ValueError(f"--out {args.out} is a folder; give a file name")
-    robot = robots.make(args.robot)
-    rec, contact, interaction = logs.read_log(args.log, robot.dof, max_gap_s=args.max_gap_s)
-    contacts = logs.contacts_from_labels(rec.t, contact, interaction)
-    given = logs.read_thresholds(args.thresholds, robot.dof) if args.thresholds else {}
-    # with a thresholds file and no --detectors, score the file's detectors (not recalibrate the others)
-    names = _detector_names(args.detectors) if args.detectors or not given else list(given)
-    unset = [n for n in names if n not in given]
-    if given and unset:
-        raise ValueError(
-            f"{args.thresholds} has no thresholds for {', '.join(unset)} (it has {', '.join(given)}); "
-            "name only those with --detectors, or drop --thresholds to calibrate"
-        )
-    first = contacts[0].onset if contacts else np.inf
-    clean = rec.t < first
-    if unset and clean.sum() < 1000:
-        raise ValueError(
-            "no --thresholds and fewer than 1000 contact-free rows before the first contact to calibrate on"
-        )
-    calibration = detectors.Recording(
-        t=rec.t[clean],
-        q=rec.q[clean],
-        dq=rec.dq[clean],
-        tau=rec.tau[clean],
-        tau_cmd=None if rec.tau_cmd is None else rec.tau_cmd[clean],
-    )
-    results = []
-    for name in names:
-        det = detectors.make(name, robot)
-        if name in given:
-            det.stop = StopRule(thresholds=given[name])
-        else:
-            calibrate(det, [calibration])
-        results.append(logs.score_log(det, rec, contacts))
-    text = json.dumps(results, indent=1)
-    if args.out:
-        Path(args.out).write_text(text)
-    header = [
-        "detector",
-        "collisions",
-        "detected",
-        "false_alarms",
-        "false_alarms_per_hour",
-        "delay_ms_median",
-    ]
-    print(" | ".join(header))
-    for row in results:
-        print(" | ".join(f"{row[h]:.4g}" if isinstance(row[h], float) else str(row[h]) for h in header))
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The ``bdob-gym`` parser: every subcommand shows its defaults and choices in ``--help`` and takes
     ``--verbose``."""
@@ -235,23 +178,9 @@ def build_parser() -> argparse.ArgumentParser:
     board = sub.add_parser("leaderboard", help="render tables and plots from a results folder", **kw)
     board.add_argument("dir", help="a folder written by bdob-gym bench")
     board.add_argument("--no-plots", action="store_true", help="tables only")
-    score = sub.add_parser("score", help="score detectors on your own robot's log (CSV or Parquet)", **kw)
-    score.add_argument(
-        "--log", required=True, help="t, q1..qn, dq1..dqn, tau1..taun [, contact, interaction]"
-    )
-    score.add_argument("--robot", required=True, help="robot name or MJCF path of the arm the log comes from")
-    score.add_argument("--detectors", help="comma-separated names (default: all built-in)")
-    score.add_argument(
-        "--thresholds",
-        help="JSON file: detector -> per-joint thresholds, or a score --out file (else calibrated)",
-    )
-    score.add_argument(
-        "--max-gap-s",
-        type=float,
-        default=0.1,
-        help="refuse a log whose t jumps by more than this, s: split it there",
-    )
-    score.add_argument("--out", help="write the results as JSON here")
+    from bdob_gym.logs import cli as logs_cli
+
+    logs_cli.add_parsers(sub, **kw)
     repro = sub.add_parser(
         "reproduce", help="reproduce the paper's cases and Table 1, beside its numbers", **kw
     )
@@ -298,8 +227,10 @@ def _run(args) -> int:
         _bench(args)
     elif args.command == "leaderboard":
         _leaderboard(args)
-    elif args.command == "score":
-        _score(args)
+    elif args.command in ("score", "calibrate"):
+        from bdob_gym.logs import cli as logs_cli
+
+        return logs_cli.run(args)
     elif args.command == "reproduce":
         from bdob_gym.paper.reproduce import reproduce
 

@@ -101,34 +101,22 @@ def test_thresholds_list_is_refused(tmp_path, capsys):
 
 def test_score_out_file_is_accepted_as_thresholds(tmp_path, monkeypatch, capsys):
     log = write_log(tmp_path / "log.csv")
+    th = tmp_path / "th.json"
+    common = ["--log", str(log), "--robot", "planar2"]
+    assert main(["calibrate", *common, "--detectors", "rob,bdob", "--out", str(th)]) == 0
     first = tmp_path / "first.json"
-    assert (
-        main(
-            ["score", "--log", str(log), "--robot", "planar2", "--detectors", "rob,bdob", "--out", str(first)]
-        )
-        == 0
-    )
+    assert main(["score", *common, "--thresholds", str(th), "--out", str(first)]) == 0
 
     def no_calibration(*args, **kwargs):
         raise AssertionError("recalibrated although --thresholds gave every detector's thresholds")
 
-    monkeypatch.setattr("bdob_gym.detectors.calibrate", no_calibration)
+    monkeypatch.setattr("bdob_gym.logs.scoring.calibrate_logs", no_calibration)
     second = tmp_path / "second.json"
-    args = [
-        "score",
-        "--log",
-        str(log),
-        "--robot",
-        "planar2",
-        "--thresholds",
-        str(first),
-        "--out",
-        str(second),
-    ]
+    args = ["score", *common, "--thresholds", str(first), "--out", str(second)]
     assert main(args) == 0
     before, after = json.loads(first.read_text()), json.loads(second.read_text())
-    assert [r["detector"] for r in after] == ["rob", "bdob"]
-    assert [r["thresholds"] for r in after] == [r["thresholds"] for r in before]
+    assert [r["detector"] for r in after["results"]] == ["rob", "bdob"]
+    assert [r["thresholds"] for r in after["results"]] == [r["thresholds"] for r in before["results"]]
     capsys.readouterr()
     # a detector the file has no thresholds for is refused, not silently calibrated
     assert main([*args[:-2], "--detectors", "rob,dob"]) == 2

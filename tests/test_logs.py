@@ -1,5 +1,7 @@
 """Bring your own log: scoring a CSV log, and clear errors for malformed ones."""
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -35,11 +37,13 @@ def test_score_a_log(tmp_path, capsys):
         main(["score", "--log", str(log), "--robot", "planar2", "--detectors", "rob,bdob", "--out", str(out)])
         == 0
     )
-    scores = pd.read_json(out)
+    scores = pd.DataFrame(json.loads(out.read_text())["results"])
     assert list(scores["detector"]) == ["rob", "bdob"]
     assert scores["collisions"].tolist() == [1, 1]
     assert scores.loc[scores.detector == "bdob", "detected"].item() == 1
-    assert "detector | collisions" in capsys.readouterr().out
+    # calibrated on the log itself: its false alarms are withheld, and the table says why
+    assert scores["false_alarms_per_hour"].isna().all()
+    assert "detector | detected / collisions" in capsys.readouterr().out
 
 
 def test_malformed_logs_name_the_column_or_row(tmp_path):

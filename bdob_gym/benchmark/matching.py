@@ -12,11 +12,21 @@ recorded. The rules (benchmark version 1):
 - A collision is **observable** when its true external torque rises above ``OBSERVABLE_FLOOR_NM`` on some
   joint during the contact (max_i max_t |tau_ext,i| >= floor). Detection rates are reported on
   observable collisions, and stratified by the true peak torque relative to the detector's threshold.
-- A collision is **detected** when the alarm *rises* (a sample with the alarm on after one with it off)
-  inside its window; the **delay** is from the onset to the first such rise (ms). An alarm that is
-  already on at the onset (it rose before the first touch) is not a detection: the collision is counted
-  as **masked** (and not detected) unless the alarm falls and rises again inside the window, and the
-  alarm's own event, which began before the onset, is a false alarm (next rule).
+- A collision is **detected** when an alarm *event* (next rule) starts inside its window, at a sample
+  the detector did not report as a sensor fault; the **delay** is from the onset to the first such start
+  (ms). A fault alarm is never a detection: a collision whose window holds only fault-alarm rises is
+  **fault-stopped** (and not detected). The rises of a chattering alarm that merge into an earlier event
+  detect nothing, with one exception: a rise that follows a run which ended after an earlier
+  collision's onset, inside that collision's span, and before this collision's onset, starts this
+  collision's detection (the alarm fell after the earlier touch, then a new touch began: successive
+  touches of a log, which an open-loop replay does not stop at). An alarm that is already on at the
+  onset (it rose before the first touch) is not a detection: the collision is counted as **masked**
+  (and not detected) unless the alarm falls and rises again inside the window, and the alarm's own
+  event, which began before the onset, is a false alarm (next rule). A rise that merges only into a
+  fault alarm's event is not a chattering rise: it detects.
+- ``tolerance_s`` (0 in the simulation, whose labels come from the physics) moves every window's and
+  span's start that long before the labelled onset: a hand-made label (a button, a glove) lags the touch,
+  and an alarm that beats a late label detects it (with a negative delay).
 - **Alarm events** are the rising edges of the alarm; edges within ``REFRACTORY_S`` of the end of the
   previous alarm run merge into its event (a stopped arm, or a chattering alarm, is one event). An event
   is classified by the sample at which it began: a **fault stop** when the detector reported a sensor
@@ -76,6 +86,12 @@ class Match:
     free_windows: int
     false_windows: int
     first_alarm: int | None  # sample index of the first alarm (the closed loop's stop), None if none
+    fault_stopped: tuple[bool, ...] = ()
+    """Per collision: met only by fault alarms inside its window (not a detection)."""
+    alarm_time_s: float = 0.0
+    """Time with the alarm on (fault alarms included), s: a stuck alarm shows here, not as events."""
+    fault_time_s: float = 0.0
+    """Time with a reported sensor fault, s."""
 
 
 def is_base(contact) -> bool:
@@ -111,37 +127,67 @@ def alarm_events(t: np.ndarray, alarm: np.ndarray) -> np.ndarray:
     return np.array(events, dtype=int)
 
 
-def window(contact: ContactLabel) -> tuple[float, float]:
-    """The detection window: onset to ``end + AFTER_S``, at most ``MAX_WINDOW_S`` after the onset."""
-    return contact.onset, min(contact.end + AFTER_S, contact.onset + MAX_WINDOW_S)
+def window(contact: ContactLabel, tolerance_s: float = 0.0) -> tuple[float, float]:
+    """The detection window: ``onset - tolerance_s`` to ``end + AFTER_S``, at most ``MAX_WINDOW_S`` after
+    the onset."""
+    return contact.onset - tolerance_s, min(contact.end + AFTER_S, contact.onset + MAX_WINDOW_S)
 
 
-def span(contact: ContactLabel) -> tuple[float, float]:
+def span(contact: ContactLabel, tolerance_s: float = 0.0) -> tuple[float, float]:
     """The whole contact, ``AFTER_S`` and ``SETTLE_S`` after it: an alarm raised in it is not false, and it
     is not collision-free time (a push may last longer than a detection window; see ``SETTLE_S``)."""
-    return contact.onset, contact.end + AFTER_S + SETTLE_S
+    return contact.onset - tolerance_s, contact.end + AFTER_S + SETTLE_S
 
 
-def match(t: np.ndarray, alarm: np.ndarray, fault: np.ndarray, contacts: Sequence[ContactLabel]) -> Match:
+def _step_s(t: np.ndarray) -> np.ndarray:
+    """The time each sample stands for (its step to the next; the last one the median)."""
+    if len(t) < 2:
+        return np.zeros(len(t))
+    dt = np.diff(t)
+    return np.append(dt, np.median(dt))
+
+
+def match(
+    t: np.ndarray,
+    alarm: np.ndarray,
+    fault: np.ndarray,
+    contacts: Sequence[ContactLabel],
+    *,
+    tolerance_s: float = 0.0,
+) -> Match:
     """Score ``alarm`` (T,) against ``contacts``; ``fault`` (T,) marks samples the detector reported as
     sensor faults. Per-collision results cover every collision (base ones too: the caller leaves those
-    out of the rates)."""
+    out of the rates). ``tolerance_s``: see the module docstring."""
     alarm = np.asarray(alarm, dtype=bool)
-    starts, _ = alarm_runs(alarm)
-    rise_times = t[starts]
-    detected, masked, delays = [], [], []
+    fault = np.asarray(fault, dtype=bool)
+    starts, ends = alarm_runs(alarm)
+    events = set(alarm_events(t, alarm).tolist())
     collisions = [c for c in contacts if c.collision]
-    for c in collisions:
-        lo, hi = window(c)
-        rises = rise_times[(rise_times >= lo - _EPS) & (rise_times <= hi + _EPS)]
-        on_at_onset = _alarm_on_at(t, alarm, c.onset)
-        detected.append(bool(len(rises)))
-        masked.append(bool(on_at_onset and not len(rises)))
-        delays.append(float((rises[0] - c.onset) * 1e3) if len(rises) else None)
+    onsets = [c.onset for c in collisions]
+    spans = [span(c, tolerance_s) for c in collisions]
+    detected, masked, delays, fault_stopped = [], [], [], []
+    for i, c in enumerate(collisions):
+        lo, hi = window(c, tolerance_s)
+        inside = np.flatnonzero((t[starts] >= lo - _EPS) & (t[starts] <= hi + _EPS))
+        found = None
+        for r in inside:
+            k = int(starts[r])
+            if fault[k]:
+                continue
+            # a rise merged only into a fault alarm's event is the first collision alarm of its own
+            after_fault = r > 0 and fault[ends[r - 1]]
+            if k in events or after_fault or _after_other_touch(t, ends, r, i, onsets, spans, c.onset):
+                found = k
+                break
+        fault_only = found is None and any(fault[starts[r]] for r in inside)
+        detected.append(found is not None)
+        fault_stopped.append(bool(fault_only))
+        masked.append(bool(found is None and not fault_only and _alarm_on_at(t, alarm, lo)))
+        delays.append(float((t[found] - c.onset) * 1e3) if found is not None else None)
     false_alarms = fault_stops = interaction_stops = 0
-    windows = [(*span(c), c.collision) for c in contacts]
+    windows = [(*span(c, tolerance_s), c.collision) for c in contacts]
     false_times = []
-    for k in alarm_events(t, alarm):
+    for k in sorted(events):
         tk = t[k]
         if fault[k]:
             fault_stops += 1
@@ -158,6 +204,7 @@ def match(t: np.ndarray, alarm: np.ndarray, fault: np.ndarray, contacts: Sequenc
     for lo, hi, _ in windows:
         free &= ~((t >= lo) & (t <= hi))
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    step = _step_s(t)
     free_windows, false_windows = _roc_windows(t, free, false_times)
     return Match(
         detected=tuple(detected),
@@ -171,6 +218,23 @@ def match(t: np.ndarray, alarm: np.ndarray, fault: np.ndarray, contacts: Sequenc
         free_windows=free_windows,
         false_windows=false_windows,
         first_alarm=int(starts[0]) if len(starts) else None,
+        fault_stopped=tuple(fault_stopped),
+        alarm_time_s=float(step[alarm].sum()),
+        fault_time_s=float(step[fault].sum()),
+    )
+
+
+def _after_other_touch(t, ends, r: int, i: int, onsets, spans, onset: float) -> bool:
+    """Whether the alarm run before run ``r`` ended after another collision's onset, inside its span, and
+    before ``onset`` (the alarm fell after an earlier touch; see the module docstring)."""
+    if r == 0:
+        return False
+    e = t[ends[r - 1]]
+    if e >= onset - _EPS:
+        return False
+    return any(
+        j != i and onsets[j] < onset and onsets[j] - _EPS <= e and lo - _EPS <= e <= hi + _EPS
+        for j, (lo, hi) in enumerate(spans)
     )
 
 

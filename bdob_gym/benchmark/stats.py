@@ -145,3 +145,43 @@ def partial_auc(per_hour: Sequence[float], detection: Sequence[float], max_per_h
     grid = np.linspace(0.0, max_per_hour, 2001)
     envelope = np.array([y[x <= g].max() if np.any(x <= g) else 0.0 for g in grid])
     return float(np.trapezoid(envelope, grid) / max_per_hour)
+
+
+def garwood(events: int, hours: float, confidence: float = 0.95) -> tuple[float, float]:
+    """Exact Poisson (Garwood 1936) interval of a rate, per hour, for ``events`` in ``hours``:
+
+        [chi2.ppf(a/2, 2k) / 2, chi2.ppf(1 - a/2, 2k + 2) / 2] / T,   a = 1 - confidence
+
+    (the lower end is 0 for k = 0). Zero events in T hours bound the rate below about 3.7/T at 95 %
+    two-sided (3.0/T one-sided)."""
+    from scipy.stats import chi2
+
+    if hours <= 0:
+        raise ValueError(f"hours must be positive, got {hours!r}")
+    a = 1.0 - confidence
+    low = 0.0 if events == 0 else float(chi2.ppf(a / 2, 2 * events) / 2)
+    high = float(chi2.ppf(1 - a / 2, 2 * events + 2) / 2)
+    return low / hours, high / hours
+
+
+def clopper_pearson(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Exact binomial (Clopper-Pearson 1934) interval of a proportion:
+    [Beta.ppf(a/2, k, n - k + 1), Beta.ppf(1 - a/2, k + 1, n - k)], the ends 0 and 1 at k = 0 and k = n."""
+    from scipy.stats import beta
+
+    if trials <= 0:
+        raise ValueError(f"trials must be positive, got {trials!r}")
+    a = 1.0 - confidence
+    low = 0.0 if successes == 0 else float(beta.ppf(a / 2, successes, trials - successes + 1))
+    high = 1.0 if successes == trials else float(beta.ppf(1 - a / 2, successes + 1, trials - successes))
+    return low, high
+
+
+def rate_upper_bound(events: int, hours: float, confidence: float = 0.95) -> float:
+    """One-sided exact Poisson upper bound of a rate, per hour: chi2.ppf(confidence, 2k + 2) / (2 T);
+    for k = 0 at 95 %: -ln(0.05) / T = 3.0 / T."""
+    from scipy.stats import chi2
+
+    if hours <= 0:
+        raise ValueError(f"hours must be positive, got {hours!r}")
+    return float(chi2.ppf(confidence, 2 * events + 2) / 2) / hours
