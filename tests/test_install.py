@@ -64,7 +64,7 @@ def test_base_install_runs_every_catalogue_arm_and_an_episode_without_robosuite(
     result = _run("import sys\n" + WITHOUT_ROBOSUITE)
     assert result.returncode == 0, result.stderr[-3000:]
     lines = result.stdout.splitlines()
-    assert lines[-1] == "OK 7"
+    assert lines[-1] == "OK 8"
     (error,) = [line for line in lines if line.startswith("ERROR:")]
     assert EXTRA in error and "robosuite is not installed" in error
 

@@ -7,6 +7,10 @@ The five robosuite arms (panda, iiwa, ur5e, kinova3, jaco) are shipped with bdob
 inertials, joints and actuators, the collision meshes as their convex hulls (what MuJoCo collides), no
 visual meshes; so they need no robosuite (``tests/test_shipped_arms.py`` checks them against it). Home
 poses are robosuite's ``init_qpos``; speed limits are the manufacturers' datasheet values.
+
+``franka_panda`` is the same Panda kinematics with the dynamics identified on the real robot by Gaz et al.
+(IEEE RA-L 2019) and the Franka Hand at the flange (``assets/franka_panda.xml`` cites its sources): the
+nominal model for logs of a real Panda.
 """
 
 from __future__ import annotations
@@ -161,6 +165,21 @@ def _keti7() -> Robot:
     )
 
 
+def _franka_panda() -> Robot:
+    home, _, _ = _ROBOSUITE_ARMS["panda"]
+    return from_mjcf(
+        _ASSETS / "franka_panda.xml",
+        name="franka_panda",
+        flange_body="flange",
+        home=np.array(home),
+        dq_max=np.array([2.175] * 4 + [2.61] * 3),
+        description="Franka Emika Panda with the link inertials and friction identified by Gaz et al., IEEE "
+        "RA-L 4(4):4147-4154, 2019, and the Franka Hand (0.73 kg) at the flange; robosuite's panda "
+        "kinematics and hulls, no armature (link-side torque sensors); home: robosuite's; speed limits: "
+        "Franka Emika Panda datasheet (see franka_panda.xml)",
+    )
+
+
 def _robosuite_joint_defaults(path: Path) -> dict[str, np.ndarray]:
     """The joint attributes robosuite's ``RobotModel`` gives its arms where robot.xml leaves them unset:
     armature 5 / (i + 1) kg m^2, damping 0.1 N m s/rad, frictionloss 0.1 N m (robosuite 1.5.1,
@@ -224,6 +243,7 @@ _BUILDERS: dict[str, Callable[[], Robot]] = {
     "planar2": _planar2,
     "keti7": _keti7,
     **{name: partial(robosuite_arm, name) for name in ROBOSUITE_ARMS},
+    "franka_panda": _franka_panda,
 }
 
 
