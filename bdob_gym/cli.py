@@ -73,7 +73,12 @@ def _list() -> None:
     print("environments:", ", ".join(sorted(e for e in gym.registry if e.startswith("bdob_gym/"))))
     print("detectors:", ", ".join(detectors.names()))
     print("reactions:", ", ".join(reactions.names()), f"(default {reactions.DEFAULT})")
-    print("suites:", ", ".join(benchmark.names()))
+    from bdob_gym.benchmark.real import REAL_SUITES
+
+    print("suites:", ", ".join(benchmark.names()), "(simulation);", ", ".join(REAL_SUITES), "(real logs)")
+    from bdob_gym import logs
+
+    print("log formats:", ", ".join(logs.formats()))
     print("model error presets:", ", ".join(model_error.PRESETS))
     print("sensor presets:", ", ".join(sensors.PRESETS))
     print("contact presets:", ", ".join(contacts.generator.PRESETS))
@@ -101,9 +106,21 @@ def _bench(args) -> None:
     from bdob_gym import benchmark
     from bdob_gym.benchmark import report, runner
 
+    from bdob_gym.benchmark.real import REAL_SUITES
+
     _out_folder(args.out)
-    suite = benchmark.make(args.suite, robot=args.robot)
     names = _detector_names(args.detectors)
+    if args.suite in REAL_SUITES:  # real robots' logs: calibrate and score them, no simulation
+        from bdob_gym.benchmark import real
+
+        if args.robot or args.resume or args.executor != "local":
+            raise ValueError(
+                f"--suite {args.suite} is real logs: it takes no --robot, --resume or --executor"
+            )
+        real.run(REAL_SUITES[args.suite], names, args.out, progress=not args.quiet)
+        print(((Path(args.out) / "real.md").read_text()))
+        return
+    suite = benchmark.make(args.suite, robot=args.robot)
     if args.executor == "ray":
         executor = runner.RayExecutor(address=args.address, workers=args.workers)
     elif args.executor == "local":

@@ -351,3 +351,29 @@ def test_garwood_interval_matches_its_closed_form():
     assert low == pytest.approx(-np.log(1 - 0.025), rel=1e-9)
     lo, hi = stats.clopper_pearson(0, 10)
     assert lo == 0 and hi == pytest.approx(1 - 0.025 ** (1 / 10), rel=1e-9)
+
+
+# -- the real suite ----------------------------------------------------------------------------------------
+def test_real_suite_scores_each_file_once_with_others_calibration(tmp_path, monkeypatch):
+    from dataclasses import replace
+
+    from bdob_gym.benchmark import real
+
+    suite = replace(real.REAL_V0, files=("a4", "a6", "b8"), robots=("franka_panda",))
+    seen = []
+    choose = real._choose_u
+
+    def spy(robot, calibration):
+        seen.append({log.path.name for log in calibration})
+        return choose(robot, calibration)
+
+    monkeypatch.setattr(real, "_choose_u", spy)
+    rows = real.run(suite, ["rob"], tmp_path, progress=False)
+    names = [r["detector"] for r in rows]
+    assert names == ["rob", "vendor_estimate", "vendor_estimate@franka_defaults", real.CHOSEN]
+    assert all(r["collisions"] == 45 for r in rows)  # 15 touches per file, each file scored once
+    # the U of each fold is chosen on the other files only
+    assert seen == [{"a6.csv.gz", "b8.csv.gz"}, {"a4.csv.gz", "b8.csv.gz"}, {"a4.csv.gz", "a6.csv.gz"}]
+    text = (tmp_path / "real.md").read_text()
+    assert "Collision-free time scored" in text and "| rob | " in text
+    assert json.loads((tmp_path / "real.json").read_text())["suite"] == "real-v0"
