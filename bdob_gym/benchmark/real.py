@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from bdob_gym.benchmark import stats
+from bdob_gym.data import FRANKA_TOUCH as DATA
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "franka_touch"
 GUARD_S = 1.0
 U_GRID = (2.0, 5.0, 10.0, 20.0, 40.0)
 """BdDOB corners at standstill (rad/s) the nested choice looks at."""
