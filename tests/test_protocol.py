@@ -39,8 +39,12 @@ def test_an_alarm_on_before_the_onset_is_a_false_alarm_and_the_collision_is_mask
     m = matching.match(T, alarm_between((0.9, 1.2)), np.zeros_like(T, bool), [Touch(1.0, 1.01)])
     assert m.detected == (False,) and m.masked == (True,) and m.delay_ms == (None,)
     assert m.false_alarms == 1
-    # the alarm falls and rises again inside the window: a detection after all
+    # the alarm falls and rises again inside the window 80 ms later: the rise merges into the false
+    # alarm's event (a chattering alarm), which detects nothing
     m = matching.match(T, alarm_between((0.9, 0.95), (1.03, 1.2)), np.zeros_like(T, bool), [Touch(1.0, 1.01)])
+    assert m.detected == (False,) and m.false_alarms == 1
+    # off for longer than REFRACTORY_S before the rise: a new event, a detection after all
+    m = matching.match(T, alarm_between((0.4, 0.5), (1.03, 1.2)), np.zeros_like(T, bool), [Touch(1.0, 1.01)])
     assert m.detected == (True,) and m.masked == (False,)
     assert m.delay_ms[0] == pytest.approx(30.0, abs=1e-6)
 

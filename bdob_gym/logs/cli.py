@@ -39,6 +39,12 @@ def _add_log_arguments(p: argparse.ArgumentParser) -> None:
         help="refuse a log whose t jumps by more than this, s: split it there",
     )
     p.add_argument(
+        "--no-armature",
+        action="store_true",
+        help="leave the rotor inertia out of the nominal model: a link-side torque sensor (Franka's) "
+        "measures the torque after the gear and does not see it",
+    )
+    p.add_argument(
         "--detectors", help=f"comma-separated names or module:Class (default: all built-in, and {VENDOR})"
     )
     p.add_argument(
@@ -113,6 +119,13 @@ def _load(args, robot) -> list[Log]:
     return logs
 
 
+def without_armature(robot):
+    """``robot`` with no rotor inertia in its nominal model (for a link-side torque sensor)."""
+    import dataclasses
+
+    return dataclasses.replace(robot, armature=np.zeros(robot.dof))
+
+
 def _check_number(flag: str, value: float, low: float, high: float) -> None:
     if not (np.isfinite(value) and low <= value <= high):
         raise ValueError(f"{flag} must lie in [{low:g}, {high:g}], got {value!r}")
@@ -134,6 +147,8 @@ def run(args) -> int:
         if not out.parent.is_dir():
             raise ValueError(f"--out {out}: folder {out.parent} does not exist")
     robot = robots.resolve(args.robot)
+    if args.no_armature:
+        robot = without_armature(robot)
     logs = _load(args, robot)
     if args.command == "calibrate":
         return _calibrate(args, robot, logs)

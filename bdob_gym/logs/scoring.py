@@ -21,18 +21,19 @@ import dataclasses
 import json
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from bdob_gym.benchmark import matching, stats
-from bdob_gym.detectors import calibration
-from bdob_gym.detectors.base import Detector, StopRule
 from bdob_gym.logs.read import Log
 from bdob_gym.logs.vendor import NAME as VENDOR
 from bdob_gym.logs.vendor import VendorEstimate
 from bdob_gym.robots.robot import Robot
 from bdob_gym.truth import Contact, Recording
+
+if TYPE_CHECKING:  # the detectors' package loads numba: imported where a detector is built
+    from bdob_gym.detectors.base import Detector, StopRule
 
 DT_MAX_FACTOR = 2.5
 """dt_max = DT_MAX_FACTOR x the log's median period: a step of up to 2.5 periods is jitter (a 200 Hz
@@ -195,6 +196,8 @@ def calibrate_logs(
 ) -> tuple[list[Calibrated], dict]:
     """Calibrate every detector of ``specs`` (and ``vendor_estimate`` where named) on the collision-free
     stretches of ``logs``; returns the calibrations and a summary of the data (time, stretches, rows)."""
+    from bdob_gym.detectors import calibration
+
     params = params or {}
     parts = [(log, s) for log in logs for s in stretches(log, guard_s, min_s)]
     if not parts:

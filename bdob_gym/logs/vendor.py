@@ -11,9 +11,12 @@ simulation has no vendor.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from bdob_gym.detectors.base import OfflineResult, StopRule
+if TYPE_CHECKING:  # the detectors' package loads numba: imported where a row is scored
+    from bdob_gym.detectors.base import OfflineResult, StopRule
 
 NAME = "vendor_estimate"
 FRANKA_DEFAULTS = (20.0, 20.0, 18.0, 18.0, 16.0, 14.0, 12.0)
@@ -34,6 +37,8 @@ class VendorEstimate:
     calibrated = True
 
     def __init__(self, dof: int, stop: StopRule | None = None, name: str = NAME) -> None:
+        from bdob_gym.detectors.base import StopRule
+
         self.dof, self.name = dof, name
         self.stop = stop if stop is not None else StopRule()
 
@@ -57,6 +62,8 @@ class VendorEstimate:
 
     def evaluate(self, tau_vendor: np.ndarray) -> OfflineResult:
         """The stop rule over the estimate (T x n); a non-finite row is a fault."""
+        from bdob_gym.detectors.base import OfflineResult
+
         signal = np.asarray(tau_vendor, dtype=float)
         if signal.ndim != 2 or signal.shape[1] != self.dof:
             raise ValueError(f"the vendor estimate has shape {signal.shape}, expected (T, {self.dof})")
@@ -73,4 +80,6 @@ class VendorEstimate:
         """The row at Franka's shipped thresholds (a 7-joint arm only)."""
         if dof != len(FRANKA_DEFAULTS):
             raise ValueError(f"Franka's default thresholds are for 7 joints, the robot has {dof}")
+        from bdob_gym.detectors.base import StopRule
+
         return cls(dof, StopRule(thresholds=np.array(FRANKA_DEFAULTS)), name=f"{NAME}@franka_defaults")
