@@ -105,7 +105,6 @@ def _print_table(folder: Path, table: list[dict]) -> None:
 def _bench(args) -> None:
     from bdob_gym import benchmark
     from bdob_gym.benchmark import report, runner
-
     from bdob_gym.benchmark.real import REAL_SUITES
 
     _out_folder(args.out)
@@ -118,7 +117,7 @@ def _bench(args) -> None:
                 f"--suite {args.suite} is real logs: it takes no --robot, --resume or --executor"
             )
         real.run(REAL_SUITES[args.suite], names, args.out, progress=not args.quiet)
-        print(((Path(args.out) / "real.md").read_text()))
+        print((Path(args.out) / "real.md").read_text())
         return
     suite = benchmark.make(args.suite, robot=args.robot)
     if args.executor == "ray":
@@ -198,6 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
     from bdob_gym.logs import cli as logs_cli
 
     logs_cli.add_parsers(sub, **kw)
+    logs_cli.add_model_parsers(sub, **kw)
     repro = sub.add_parser(
         "reproduce", help="reproduce the paper's cases and Table 1, beside its numbers", **kw
     )
@@ -244,7 +244,7 @@ def _run(args) -> int:
         _bench(args)
     elif args.command == "leaderboard":
         _leaderboard(args)
-    elif args.command in ("score", "calibrate"):
+    elif args.command in ("score", "calibrate", "check-model", "identify"):
         from bdob_gym.logs import cli as logs_cli
 
         return logs_cli.run(args)

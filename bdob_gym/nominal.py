@@ -10,11 +10,17 @@ the catalogue ``damping`` and ``frictionloss`` (the smooth Coulomb law the plant
 
 `NominalModel.terms` computes, once per control step, every term a detector needs (M, C, G, the
 generalized momentum p = M q' and C^T q'), so that several detectors share one evaluation.
+
+Gravity is the MJCF's ``<option gravity="...">`` (MuJoCo's default (0, 0, -9.81) m/s^2 where the file sets
+none), read with MuJoCo's parser, because Pinocchio's MJCF parser ignores that option and always uses
+(0, 0, -9.81). ``armature=False`` leaves the rotor inertia out of M (the model a link-side joint torque
+sensor sees: it measures the torque after the gear, which does not accelerate the rotor).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -52,7 +58,7 @@ class NominalTerms(NamedTuple):
 
     Attributes:
         q, dq: the state they were evaluated at.
-        M: joint-space inertia matrix M(q), symmetric, armature included.
+        M: joint-space inertia matrix M(q), symmetric, armature included (unless ``armature=False``).
         C: Coriolis matrix C(q, q') with M' - 2C skew-symmetric (Pinocchio ``computeCoriolisMatrix``).
         G: generalized gravity G(q).
         p: generalized momentum M(q) q'.
@@ -133,6 +139,14 @@ class ToolInertia:
         object.__setattr__(self, "inertia", 0.5 * (inertia + inertia.T))
 
 
+def mjcf_gravity(path: str | Path) -> np.ndarray:
+    """The gravity vector of an MJCF file's ``<option gravity>``, m/s^2 (world frame; MuJoCo's default
+    (0, 0, -9.81) where the file sets none), read with MuJoCo's parser (includes resolved, no compiling)."""
+    import mujoco
+
+    return np.array(mujoco.MjSpec.from_file(str(path)).option.gravity, dtype=float)
+
+
 class NominalModel:
     """Pinocchio model of a catalogue `Robot` with its catalogue parameters.
 
@@ -140,9 +154,18 @@ class NominalModel:
     and is not thread-safe. Joint order follows ``robot.joint_names``. ``tool``, if given, is a rigid body
     the model carries at ``robot.flange_body`` (a gripper the integrator has configured), added to the
     inertia of the last joint's link.
+
+    Args:
+        robot: the arm; its ``armature``, ``damping`` and ``frictionloss`` override the MJCF's values.
+        tool: a rigid tool at the flange that the model knows, or None.
+        armature: include the rotor inertia ``robot.armature`` in M (default: a motor-side torque, what
+            the plant's actuator applies); False for a link-side torque sensor, which does not see it.
+
+    Gravity is the MJCF's ``<option gravity>`` (`mjcf_gravity`), written into Pinocchio's
+    ``model.gravity``; for the default (0, 0, -9.81) this equals Pinocchio's own value bit for bit.
     """
 
-    def __init__(self, robot: Robot, tool: ToolInertia | None = None) -> None:
+    def __init__(self, robot: Robot, tool: ToolInertia | None = None, *, armature: bool = True) -> None:
         import pinocchio as pin
 
         self.robot = robot
@@ -153,7 +176,10 @@ class NominalModel:
                 f"robot {robot.name!r}: Pinocchio reads joints {names} from {robot.mjcf_path}, "
                 f"expected {robot.joint_names}"
             )
-        self.model.armature = robot.armature.copy()
+        # Pinocchio's MJCF parser ignores <option gravity>; MuJoCo's parser reads it
+        self.model.gravity = pin.Motion(mjcf_gravity(robot.mjcf_path), np.zeros(3))
+        self.armature = robot.armature.copy() if armature else np.zeros(robot.dof)
+        self.model.armature = self.armature.copy()
         self.model.damping = robot.damping.copy()
         self.model.friction = robot.frictionloss.copy()
         self.tool = tool

@@ -22,7 +22,7 @@ EXAMPLES = """examples:
 """
 
 
-def _add_log_arguments(p: argparse.ArgumentParser) -> None:
+def _add_log_arguments(p: argparse.ArgumentParser, *, detectors: bool = True) -> None:
     p.add_argument("--log", required=True, nargs="+", help="log file(s): CSV/TSV (also gzipped) or Parquet")
     p.add_argument("--robot", required=True, help="robot name or MJCF path of the arm the logs come from")
     p.add_argument(
@@ -44,6 +44,8 @@ def _add_log_arguments(p: argparse.ArgumentParser) -> None:
         help="leave the rotor inertia out of the nominal model: a link-side torque sensor (Franka's) "
         "measures the torque after the gear and does not see it",
     )
+    if not detectors:
+        return
     p.add_argument(
         "--detectors", help=f"comma-separated names or module:Class (default: all built-in, and {VENDOR})"
     )
@@ -97,6 +99,96 @@ def add_parsers(sub: argparse._SubParsersAction, **kw) -> None:
     score.add_argument("--out", help="write the results (and the thresholds used) as JSON here")
 
 
+def add_model_parsers(sub: argparse._SubParsersAction, **kw) -> None:
+    """The ``check-model`` and ``identify`` subcommands: the nominal model against collision-free logs."""
+    model_examples = """examples:
+  bdob-gym check-model --log free.csv --robot panda
+  bdob-gym identify --log free1.csv free2.csv --robot panda --out panda_identified.xml
+  bdob-gym score --log run.csv --robot panda_identified.xml --thresholds th.json
+"""
+    check = sub.add_parser(
+        "check-model",
+        help="compare the nominal model's torque with collision-free logs: RMS per joint, gravity at "
+        "standstill, the worst stretch",
+        epilog=model_examples,
+        **kw,
+    )
+    ident = sub.add_parser(
+        "identify",
+        help="fit the arm's inertial parameters and friction to collision-free logs (Pinocchio's regressor, "
+        "physically consistent) and write an MJCF the other commands take",
+        epilog=model_examples,
+        **kw,
+    )
+    for p in (check, ident):
+        _add_log_arguments(p, detectors=False)
+        p.add_argument(
+            "--guard-s",
+            type=float,
+            default=scoring.GUARD_S,
+            help="leave out rows closer than this to any labelled row, s",
+        )
+    check.add_argument("--out", help="write the comparison as JSON here")
+    ident.add_argument("--out", required=True, help="the identified MJCF to write")
+    ident.add_argument(
+        "--holdout",
+        type=float,
+        default=0.2,
+        help="fraction of each log, at its end, held out to report the fit",
+    )
+    ident.add_argument("--no-friction", action="store_true", help="keep the catalogue friction")
+    ident.add_argument("--report", help="write the fit and its held-out report as JSON here")
+
+
+MIN_SPAN_RAD = 0.2
+"""Smallest range of joint positions (rad, on some joint) over which `identify` is run: below it the logs
+hold one pose, where gravity and torque offsets are one and the same column of the regressor."""
+
+
+def _free_recordings(logs: list[Log], guard_s: float):
+    """The collision-free stretches of ``logs`` as recordings (all of a log without labels)."""
+    recs = [scoring.part(log.recording, s) for log in logs for s in scoring.stretches(log, guard_s)]
+    if not recs:
+        raise scoring.ScoreError(
+            "no collision-free stretch in the logs (farther than --guard-s from every label): give "
+            "collision-free logs"
+        )
+    return recs
+
+
+def _check_model(args, robot, logs: list[Log]) -> int:
+    from bdob_gym import identification
+
+    report = identification.check_model(robot, _free_recordings(logs, args.guard_s))
+    print(report.to_text())
+    if args.out:
+        thresholds.write(
+            args.out, {"format": "bdob-gym check-model", "robot": robot.name, **report.to_dict()}
+        )
+    return 0
+
+
+def _identify(args, robot, logs: list[Log]) -> int:
+    from bdob_gym import identification
+
+    _check_number("--holdout", args.holdout, 0.0, 0.9)
+    recordings = _free_recordings(logs, args.guard_s)
+    span = np.max([rec.q.max(axis=0) - rec.q.min(axis=0) for rec in recordings], axis=0)
+    if np.all(span < MIN_SPAN_RAD):
+        raise scoring.ScoreError(
+            f"the logs hold one pose (q spans at most {span.max():.3g} rad on any joint): gravity and torque "
+            "offsets cannot be told apart there; identify needs motion that excites the dynamics (the arm's "
+            f"task cycle, or single-joint sweeps of at least {MIN_SPAN_RAD:g} rad)"
+        )
+    fit = identification.identify(robot, recordings, holdout=args.holdout, friction=not args.no_friction)
+    print(fit.to_text())
+    path = fit.write_mjcf(args.out)
+    if args.report:
+        thresholds.write(args.report, {"format": "bdob-gym identify", "robot": robot.name, **fit.to_dict()})
+    print(f"identified model written to {path}: pass it as --robot {path}")
+    return 0
+
+
 def _names(args, logs: list[Log], given: dict | None) -> list[str]:
     if args.detectors:
         names = [n.strip() for n in args.detectors.split(",") if n.strip()]
@@ -138,7 +230,7 @@ def run(args) -> int:
     _check_number("--guard-s", args.guard_s, 0, 60)
     if args.command == "calibrate":
         _check_number("--margin", args.margin, 0, 10)
-    else:
+    elif args.command == "score":
         _check_number("--label-tolerance-ms", args.label_tolerance_ms, 0, 1000)
     if args.out:
         out = Path(args.out)
@@ -150,9 +242,8 @@ def run(args) -> int:
     if args.no_armature:
         robot = without_armature(robot)
     logs = _load(args, robot)
-    if args.command == "calibrate":
-        return _calibrate(args, robot, logs)
-    return _score(args, robot, logs)
+    commands = {"calibrate": _calibrate, "score": _score, "check-model": _check_model, "identify": _identify}
+    return commands[args.command](args, robot, logs)
 
 
 def _calibration_doc(robot, cals: list[scoring.Calibrated], summary: dict) -> dict:

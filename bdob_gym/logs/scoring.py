@@ -160,7 +160,8 @@ def stretches(log: Log, guard_s: float = GUARD_S, min_s: float = MIN_STRETCH_S) 
     return out
 
 
-def _part(rec: Recording, s: slice) -> Recording:
+def part(rec: Recording, s: slice) -> Recording:
+    """Rows ``s`` of ``rec``."""
     return Recording(
         t=rec.t[s],
         q=rec.q[s],
@@ -236,7 +237,7 @@ def calibrate_logs(
         for log in logs:
             det = make_for_log(spec, robot, log.period_s, given)
             dets[id(log)] = det
-            recs = [_part(log.recording, s) for lg, s in parts if lg is log]
+            recs = [part(log.recording, s) for lg, s in parts if lg is log]
             if recs:
                 p = calibration.peak_signal(det, recs)
                 peak = p if peak is None else np.maximum(peak, p)
