@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import copy
+import math
 
 import mujoco
 import numpy as np
@@ -253,7 +254,9 @@ class Plant:
                     sign * contact.frame[:3],
                     contact.geom2 if robot_is_geom1 else contact.geom1,
                 )
-        magnitude = float(np.linalg.norm(total))
+        # a plain sum of squares, as the compiled path (fastcontact) writes it: numpy's norm goes through
+        # OpenBLAS, whose dot product rounds by CPU kernel (AVX-512 against AVX2)
+        magnitude = math.sqrt(float(total[0] * total[0] + total[1] * total[1] + total[2] * total[2]))
         if magnitude > self.peak_contact_force:
             self.peak_contact_force = magnitude
             self.step_force = total

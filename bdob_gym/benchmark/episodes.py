@@ -335,20 +335,29 @@ def _continue(env, rec, k0, steps, obs, action, policy, stop_index, snapshots, f
 class _Follower:
     """A detector run online along a closed loop for a reaction that follows its estimate: `estimate`
     brings it up to a sample of the recording (from where it stands, or from sample 0) and returns its
-    per-joint estimate there (`DetectorPolicy.estimate`), or None."""
+    per-joint estimate there (`DetectorPolicy.estimate`), or None.
+
+    The detector runs inside a `DetectorPolicy` fed the samples as the environment's observations, so
+    that it sees the time stamps the online closed loop gives it (`closed_loop`): the policy rebuilds
+    them by summing the observation's ``dt``, which differs in the last bits from the recording's
+    ``k dt``, and the detector's step ``t - t_prev`` with them."""
 
     def __init__(self, detector: Detector) -> None:
-        self.detector, self.at, self.last = detector, None, None
+        self.policy, self.at = DetectorPolicy(detector), None
 
     def estimate(self, rec: _Recorder, k: int) -> np.ndarray | None:
-        det, a = self.detector, rec.arrays
+        a, dt, policy = rec.arrays, rec.env.sim.control_dt, self.policy
+
+        def obs(j: int) -> np.ndarray:  # what `StopSignalEnv` observes at sample j
+            return np.concatenate([a["q"][j], a["dq"][j], a["tau"][j], a["tau_cmd"][j], [dt]])
+
         if self.at is None:
-            self.last = det.reset(rec.t[0], a["q"][0], a["dq"][0], a["tau"][0])
+            policy.reset(obs(0))
             self.at = 0
         for j in range(self.at + 1, k + 1):
-            self.last = det.update(rec.t[j], a["q"][j], a["dq"][j], a["tau"][j], a["tau_cmd"][j])
+            policy(obs(j))
         self.at = max(self.at, k)
-        return self.last.joint_estimate(det.robot.dof)
+        return policy.estimate
 
 
 def closed_loop(
