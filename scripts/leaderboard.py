@@ -67,6 +67,12 @@ def main() -> None:
         f"recording {record / 60:.1f} min, closed loop {closed / 60:.1f} min, "
         f"replay scoring {replay / 60:.1f} min; calibration not counted).\n"
     )
+    # the real-robot section (scripts/leaderboard_real.py) is kept as it is
+    from leaderboard_real import kept_section
+
+    kept = kept_section((ROOT / "LEADERBOARD.md").read_text())
+    if kept:
+        text += "\n## Real robot: Franka Panda touch logs (real-v0)\n\n" + kept + "\n"
     (ROOT / "LEADERBOARD.md").write_text(text)
     print(text)
 

@@ -66,3 +66,19 @@ def test_readme_snippet_runs_as_a_script(name, code, tmp_path):
     section = name.rsplit(" ", 1)[0]
     if section in EXPECT:
         assert re.search(EXPECT[section], done.stdout), done.stdout[-2000:]
+
+
+def test_the_real_robots_commands_run_as_written(tmp_path):
+    """The README's "Real robots" shell block, pasted into bash in an empty folder: calibrate, score and
+    check-model on the shipped Franka logs, each exiting 0, and the files they say they write."""
+    text = README.read_text()
+    section = text[text.index("## Real robots") :]
+    block = section[
+        section.index("```bash\n") + len("```bash\n") : section.index("```\n", section.index("```bash"))
+    ]
+    result = subprocess.run(
+        ["bash", "-e", "-c", block], cwd=tmp_path, capture_output=True, text=True, timeout=600
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert (tmp_path / "thresholds.json").is_file() and (tmp_path / "scores.json").is_file()
+    assert "bdob |" in result.stdout and "setCollisionBehavior" in result.stdout

@@ -377,3 +377,22 @@ def test_real_suite_scores_each_file_once_with_others_calibration(tmp_path, monk
     text = (tmp_path / "real.md").read_text()
     assert "Collision-free time scored" in text and "| rob | " in text
     assert json.loads((tmp_path / "real.json").read_text())["suite"] == "real-v0"
+
+
+def test_a_collision_at_the_first_row_is_scored(tmp_path, capsys):
+    """A log that starts inside a touch (its label is on at t = 0) is scored, not a crash."""
+    calib = write_franka(tmp_path / "free.csv")
+    th = tmp_path / "th.json"
+    common = ["--format", "franka", "--robot", "panda", "--detectors", "rob,bdob"]
+    assert main(["calibrate", "--log", str(calib), *common, "--out", str(th)]) == 0
+
+    def early(data):
+        data[:60, -1] = 1.0  # labelled from the first row to 0.3 s
+        data[:60, 3] += 5.0  # and the joint sensor sees it
+        return data
+
+    log = write_franka(tmp_path / "early.csv", edit=early)
+    out = tmp_path / "s.json"
+    assert main(["score", "--log", str(log), *common, "--thresholds", str(th), "--out", str(out)]) == 0
+    rows = json.loads(out.read_text())["results"]
+    assert all(r["collisions"] == 2 for r in rows)

@@ -52,7 +52,6 @@ def _add_log_arguments(p: argparse.ArgumentParser, *, detectors: bool = True) ->
     p.add_argument(
         "--detector-param",
         action="append",
-        default=[],
         metavar="DET.KEY=VALUE",
         help="a detector parameter, e.g. bdob.k_noise=80 (repeatable; dt_max defaults to "
         f"{scoring.DT_MAX_FACTOR:g} x the log's median period)",
@@ -271,7 +270,7 @@ def _calibration_doc(robot, cals: list[scoring.Calibrated], summary: dict) -> di
 
 def _calibrate(args, robot, logs: list[Log]) -> int:
     names = _names(args, logs, None)
-    params = scoring.parse_params(args.detector_param, names)
+    params = scoring.parse_params(args.detector_param or [], names)
     cals, summary = scoring.calibrate_logs(
         names, robot, logs, params=params, guard_s=args.guard_s, margin=args.margin
     )
@@ -335,7 +334,7 @@ def _score(args, robot, logs: list[Log]) -> int:
 
     given = thresholds.read(args.thresholds, robot.dof) if args.thresholds else None
     names = _names(args, logs, given)
-    params = scoring.parse_params(args.detector_param, names)
+    params = scoring.parse_params(args.detector_param or [], names)
     if given is not None:
         unset = [n for n in names if n not in given and not n.startswith(f"{VENDOR}@")]
         if unset:
