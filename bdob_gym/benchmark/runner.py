@@ -649,6 +649,7 @@ def _run_locked(
     if episodes_path.exists() and not resume:
         raise ValueError(f"{episodes_path} exists: pass --resume to continue it, or choose another --out")
     suite_path = out / "suite.json"
+    fingerprint = suite_fingerprint(suite)
     if suite_path.exists() and episodes_path.exists():
         try:
             previous = json.loads(suite_path.read_text())
@@ -664,6 +665,12 @@ def _run_locked(
                 f"{out} was run with reactions {previous.get('reactions', [])}, not {list(reactions)}: "
                 "resume with the same --reactions, or choose another --out"
             )
+        if previous.get("detectors") != detector_names:
+            raise ValueError(
+                f"{out} was run with detectors {previous.get('detectors')}, not {detector_names}: resume "
+                "with the same --detectors, or choose another --out"
+            )
+        _check_fingerprint(out, previous.get("fingerprint"), fingerprint)
     write_atomic(
         suite_path,
         json.dumps(
@@ -674,6 +681,7 @@ def _run_locked(
                 "detectors": detector_names,
                 "closed_loop": suite.closed_loop,
                 "reactions": list(reactions),
+                "fingerprint": fingerprint,
             },
             indent=2,
         ),
@@ -716,6 +724,67 @@ def _run_locked(
 
         executor.map(score_scenario, jobs, store)
     return read_lines(episodes_path)
+
+
+def _file_sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _mjcf_files(path: Path) -> list[Path]:
+    """An MJCF file and the files its ``<include>`` elements name (recursively, relative to it)."""
+    import re
+
+    seen: list[Path] = []
+    todo = [path.resolve()]
+    while todo:
+        p = todo.pop()
+        if p in seen or not p.is_file():
+            continue
+        seen.append(p)
+        for name in re.findall(r"<include\s+file\s*=\s*[\"']([^\"']+)[\"']", p.read_text(errors="replace")):
+            todo.append((p.parent / name).resolve())
+    return seen
+
+
+def suite_fingerprint(suite: Suite) -> dict:
+    """What a run folder's results rest on, as content hashes: the scenario list (tests and calibration,
+    with the suite's calibration settings) and every MJCF file of its arms (includes too). A ``--resume``
+    refuses a folder whose fingerprint differs: an edited suite file or arm would mix two works."""
+    from bdob_gym.robots.registry import resolve
+
+    scenarios = {
+        "tests": [s.to_dict() for s in suite.tests],
+        "calibration_episodes": suite.calibration_episodes,
+        "calibration_s": suite.calibration_s,
+        "closed_loop": suite.closed_loop,
+    }
+    text = json.dumps(scenarios, sort_keys=True)
+    arms = {}
+    for name in sorted({s.robot for s in suite.tests}):
+        try:
+            path = resolve(name).mjcf_path
+        except ValueError:  # a backend's robot (robosuite's), not a bdob-gym arm
+            continue
+        arms[name] = {str(f): _file_sha256(f) for f in _mjcf_files(Path(path))}
+    return {"scenarios_sha256": hashlib.sha256(text.encode()).hexdigest(), "mjcf_sha256": arms}
+
+
+def _check_fingerprint(out: Path, previous: dict | None, current: dict) -> None:
+    if previous is None:  # a folder written before fingerprints: nothing to compare
+        return
+    if previous.get("scenarios_sha256") != current["scenarios_sha256"]:
+        raise ValueError(
+            f"{out} was run with another scenario list (its suite file or suite was edited since): "
+            "resuming would mix two works; choose another --out"
+        )
+    for robot, files in current["mjcf_sha256"].items():
+        before = previous.get("mjcf_sha256", {}).get(robot, {})
+        for f, digest in files.items():
+            if before.get(f) not in (None, digest) or (before and f not in before):
+                raise ValueError(
+                    f"{out} was run on another version of {f} (robot {robot}): its calibration and episodes "
+                    "belong to that arm; choose another --out"
+                )
 
 
 def _progress(enabled: bool):

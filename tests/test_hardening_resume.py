@@ -1,0 +1,64 @@
+"""``--resume`` never mixes two works in one folder: the scenario list, the arms' MJCF files and the
+detector list are part of what a folder holds, and a mismatch is refused in one line."""
+
+import json
+import shutil
+from dataclasses import replace
+
+import pytest
+
+from bdob_gym import benchmark, robots
+from bdob_gym.benchmark import runner
+
+DETECTORS = ["rob"]
+
+
+@pytest.fixture(scope="module")
+def planar_run(tmp_path_factory):
+    """A smoke run of planar2 given as an MJCF file (so that its file can change under the folder)."""
+    folder = tmp_path_factory.mktemp("arm")
+    arm = folder / "arm.xml"
+    shutil.copy(robots.resolve("planar2").mjcf_path, arm)
+    suite = benchmark.make("smoke", robot=str(arm))
+    out = folder / "run"
+    benchmark.run(suite, DETECTORS, out, progress=False)
+    return suite, out, arm
+
+
+def test_the_folder_stores_a_fingerprint_and_the_same_work_resumes(planar_run):
+    suite, out, _ = planar_run
+    stored = json.loads((out / "suite.json").read_text())["fingerprint"]
+    assert stored == runner.suite_fingerprint(suite)
+    benchmark.run(suite, DETECTORS, out, resume=True, progress=False)  # nothing changed: accepted
+
+
+def test_an_edited_scenario_list_under_the_same_name_is_refused(planar_run, tmp_path):
+    suite, out, _ = planar_run
+    copy = tmp_path / "run"
+    shutil.copytree(out, copy)
+    # a file that spoofs the suite's name and version with other scenarios
+    spoof = replace(suite, tests=tuple(replace(s, duration_s=s.duration_s + 1) for s in suite.tests))
+    with pytest.raises(ValueError, match="another scenario list"):
+        benchmark.run(spoof, DETECTORS, copy, resume=True, progress=False)
+
+
+def test_an_mjcf_edited_between_a_kill_and_resume_is_refused(planar_run, tmp_path):
+    suite, out, arm = planar_run
+    copy = tmp_path / "run"
+    shutil.copytree(out, copy)
+    original = arm.read_text()
+    try:
+        arm.write_text(original.replace("</mujoco>", "<!-- edited -->\n</mujoco>"))
+        with pytest.raises(ValueError, match=r"another version of .*arm\.xml"):
+            benchmark.run(suite, DETECTORS, copy, resume=True, progress=False)
+    finally:
+        arm.write_text(original)
+
+
+def test_resume_with_other_detectors_is_refused(planar_run, tmp_path):
+    suite, out, _ = planar_run
+    copy = tmp_path / "run"
+    shutil.copytree(out, copy)
+    with pytest.raises(ValueError, match=r"run with detectors \['rob'\], not \['rob', 'bdob'\]"):
+        benchmark.run(suite, ["rob", "bdob"], copy, resume=True, progress=False)
+    assert json.loads((copy / "suite.json").read_text())["detectors"] == ["rob"]  # not rewritten
