@@ -62,3 +62,28 @@ def test_resume_with_other_detectors_is_refused(planar_run, tmp_path):
     with pytest.raises(ValueError, match=r"run with detectors \['rob'\], not \['rob', 'bdob'\]"):
         benchmark.run(suite, ["rob", "bdob"], copy, resume=True, progress=False)
     assert json.loads((copy / "suite.json").read_text())["detectors"] == ["rob"]  # not rewritten
+
+
+# -- report: nothing to rank -----------------------------------------------------------------------------
+def test_a_suite_of_validation_scenarios_only_is_refused_before_it_runs(tmp_path):
+    suite = benchmark.make("smoke", robot="planar2")
+    only_val = replace(suite, name="only-val", tests=tuple(replace(s, split="val") for s in suite.tests))
+    with pytest.raises(ValueError, match="validation scenarios only"):
+        benchmark.run(only_val, DETECTORS, tmp_path / "run", progress=False)
+    assert not (tmp_path / "run" / runner.EPISODES_FILE).exists()
+
+
+def test_a_folder_of_validation_rows_only_is_one_line_and_an_empty_table_a_clear_one(planar_run, tmp_path):
+    from bdob_gym.benchmark import report
+    from bdob_gym.cli import main
+
+    _, out, _ = planar_run
+    copy = tmp_path / "run"
+    shutil.copytree(out, copy)
+    rows = [json.loads(line) for line in (copy / runner.EPISODES_FILE).read_text().splitlines()]
+    val = [json.dumps(r) for r in rows if r.get("split") == "val"]
+    (copy / runner.EPISODES_FILE).write_text("\n".join(val) + "\n")
+    with pytest.raises(ValueError, match="validation episodes only"):
+        report.write(copy, plots=False)
+    assert main(["leaderboard", str(copy), "--no-plots"]) == 2
+    assert report.compact([]) == "no detector has a scored test episode: nothing to rank"

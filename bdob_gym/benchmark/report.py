@@ -504,6 +504,11 @@ def write(out: Path | str, plots: bool = True) -> list[dict]:
     rows = read_lines(out / "episodes.jsonl")
     if not rows:
         raise ValueError(f"no results in {out / 'episodes.jsonl'}")
+    if not any(row.get("split", "test") == "test" for row in rows):
+        raise ValueError(
+            f"{out / 'episodes.jsonl'} holds validation episodes only: a leaderboard scores test episodes "
+            "(give the suite scenarios with split = \"test\")"
+        )
     table = leaderboard(rows)
     suites = sorted({row["suite"] for row in table})
     text = markdown(table, f"bdob-gym leaderboard: {', '.join(suites)}")
@@ -562,6 +567,8 @@ COMPACT_V0 = (
 def compact(table: list[dict]) -> str:
     """The headline columns of the leaderboard as an aligned plain-text table that fits a terminal (the
     full tables are ``leaderboard.md``, ``.csv`` and ``.json``)."""
+    if not table:
+        return "no detector has a scored test episode: nothing to rank"
     v1 = any("detection_rate_at_10fah" in r for r in table)
     columns = COMPACT_V1 if v1 else COMPACT_V0
     body = []

@@ -645,6 +645,11 @@ def _run_locked(
     progress: bool,
     reactions: tuple[str, ...] = (),
 ) -> list[dict]:
+    if not any(s.split == "test" for s in suite.tests):
+        raise ValueError(
+            f"suite {suite.name!r} holds validation scenarios only: nothing would be scored (give some "
+            'scenarios split = "test")'
+        )
     episodes_path = out / EPISODES_FILE
     if episodes_path.exists() and not resume:
         raise ValueError(f"{episodes_path} exists: pass --resume to continue it, or choose another --out")
