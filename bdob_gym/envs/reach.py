@@ -15,6 +15,7 @@ from bdob_gym import contacts as contacts_mod
 from bdob_gym.contacts import ContactDriver, ContactSpec
 from bdob_gym.envs.ledger import SafetyLedger
 from bdob_gym.envs.rendering import ArmRenderer, check_render_mode
+from bdob_gym.envs.stop_signal import reset_options
 from bdob_gym.reactions import Reaction
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
@@ -99,6 +100,11 @@ class ReachEnv(gym.Env):
     ``collisions_stopped`` (of those, the ones during which, or within ``false_stop_window_s`` after
     which, a stop began), ``collisions_within_limit`` (peak force at most the region's limit),
     ``contact_force_max`` (N, largest contact force of the episode), ``time_s``.
+
+    ## Reset options
+    ``options={"plant_seed": k}`` runs the episode on the physical robot drawn from ``k`` instead of
+    ``robot_seed``'s (None: ``robot_seed``'s), as in the stop-signal environments. ``k`` is a non-negative
+    integer; any other key is a ValueError naming it (`bdob_gym.envs.stop_signal.reset_options`).
 
     ## Episode end
     Terminated on success (distance below ``success_radius_m``, 5 cm as in Gymnasium-Robotics' FetchReach
@@ -195,6 +201,7 @@ class ReachEnv(gym.Env):
         return data.xpos[self._flange].copy()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        plant_seed = reset_options(options).get("plant_seed")
         super().reset(seed=seed)
         target_rng, contact_rng = self.np_random.spawn(2)
         self.target = self._sample_target(target_rng)
@@ -203,7 +210,9 @@ class ReachEnv(gym.Env):
         horizon = 60.0
         self.sim.horizon_s = horizon
         self._sample = self.sim.reset(
-            int(self.np_random.integers(2**63)), trajectory=self.reference, plant_seed=self.robot_seed
+            int(self.np_random.integers(2**63)),
+            trajectory=self.reference,
+            plant_seed=self.robot_seed if plant_seed is None else plant_seed,
         )
         self.driver.start(self.contact_spec.schedule(contact_rng, horizon, self.driver.links))
         self._stop_until = -math.inf

@@ -27,6 +27,8 @@ from bdob_gym.sensors import SensorSpec
 from bdob_gym.simulation import ArmSimulation, Sample
 
 DEFAULT_STEPS = 8000
+# the keys `reset` accepts in ``options`` (`reset_options`)
+RESET_OPTIONS = ("plant_seed",)
 
 
 def split_observation(obs: np.ndarray, dof: int) -> dict[str, Any]:
@@ -39,6 +41,37 @@ def split_observation(obs: np.ndarray, dof: int) -> dict[str, Any]:
         "tau_cmd": obs[3 * n : 4 * n],
         "dt": float(obs[4 * n]),
     }
+
+
+def reset_options(options: dict | None, known: tuple[str, ...] = RESET_OPTIONS) -> dict[str, Any]:
+    """The ``options`` of a ``reset``, checked before anything is drawn: None or a dict whose keys are all in
+    ``known`` (a typo such as ``plant_sed`` would otherwise be ignored silently). ``plant_seed`` is None or a
+    non-negative integer (numpy integers accepted and returned as ``int``; bools refused, as a flag is not a
+    seed). A bad key or value is a ValueError naming it."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise ValueError(f"options must be a dict (or None), got {type(options).__name__}")
+    for key in options:
+        if key not in known:
+            raise ValueError(f"unknown reset option {key!r}; known: {', '.join(known)}")
+    checked = dict(options)
+    seed = checked.get("plant_seed")
+    if seed is not None:
+        if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f'options["plant_seed"] must be a non-negative integer (or None), got {seed!r}')
+        checked["plant_seed"] = int(seed)
+    return checked
+
+
+def stop_flag(action: Any) -> bool:
+    """The stop-signal ``action`` as a flag: exactly 0 or 1, as ``Discrete(2)`` holds them (a Python or numpy
+    integer or bool, or a 0-d array of one). Anything else (2, 0.5, 1.0, NaN, inf, None, a complex number, a
+    1-element array) is a ValueError: a cast would turn NaN or 0.5 into a decision nobody made."""
+    value = action[()] if isinstance(action, np.ndarray) and action.ndim == 0 else action
+    if isinstance(value, (int, np.integer, np.bool_)) and (value == 0 or value == 1):
+        return bool(value)
+    raise ValueError(f"action must be 0 or 1, got {action!r} ({type(action).__name__})")
 
 
 class StopSignalEnv(gym.Env):
@@ -56,11 +89,12 @@ class StopSignalEnv(gym.Env):
     (`split_observation` names them). Sensor faults may put NaN in it (sensors preset ``faulty``).
 
     ## Action
-    ``Discrete(2)``: 0 continue, 1 stop. A stop latches and starts the stop ``reaction`` (default
-    ``brake_hold``: the arm brakes to standstill within ``stop_time_s`` under its torque limits and holds;
-    `bdob_gym.reactions`). Reactions that follow the detector's external-torque estimate read
-    ``reaction_estimate`` (N m per joint, None by default), which an agent with a detector may set before
-    each step (`bdob_gym.envs.policy.DetectorPolicy.estimate`).
+    ``Discrete(2)``: 0 continue, 1 stop (a Python or numpy integer or bool, or a 0-d array of one; any other
+    value, 1.0 and NaN included, is a ValueError: `stop_flag`). A stop latches and starts the stop
+    ``reaction`` (default ``brake_hold``: the arm brakes to standstill within ``stop_time_s`` under its
+    torque limits and holds; `bdob_gym.reactions`). Reactions that follow the detector's external-torque
+    estimate read ``reaction_estimate`` (N m per joint, None by default), which an agent with a detector
+    may set before each step (`bdob_gym.envs.policy.DetectorPolicy.estimate`).
 
     ## Reward
     ``r = progress - w_force * force_excess - w_false_stop * false_stop``: ``progress`` is the task time
@@ -84,7 +118,9 @@ class StopSignalEnv(gym.Env):
 
     ## Reset options
     ``options={"plant_seed": k}`` draws the robot itself (model error, sensor offsets) from ``k`` instead of
-    the episode seed: several episodes on the same physical robot, as calibration needs.
+    the episode seed: several episodes on the same physical robot, as calibration needs. ``k`` is a
+    non-negative integer (None: the episode seed); any other key is a ValueError naming it
+    (`reset_options`).
 
     ## Episode end
     Terminated once the arm has been stopped for ``hold_after_stop_s``; truncated by the time limit
@@ -190,12 +226,12 @@ class StopSignalEnv(gym.Env):
 
     # -- Gymnasium API ---------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        plant_seed = reset_options(options).get("plant_seed")
         super().reset(seed=seed)
         task_rng, contact_rng = self.np_random.spawn(2)
         sim_seed = int(self.np_random.integers(2**63))
         horizon_s = self.horizon_steps * self.sim.control_dt
         self.sim.horizon_s = horizon_s
-        plant_seed = (options or {}).get("plant_seed")
         self._sample = self.sim.reset(sim_seed, trajectory=self._trajectory(task_rng), plant_seed=plant_seed)
         events = self.contact_spec.schedule(contact_rng, horizon_s, self.driver.links)
         self.driver.start(events)
@@ -207,9 +243,7 @@ class StopSignalEnv(gym.Env):
     def step(self, action):
         if self._sample is None:
             raise RuntimeError("call reset() before step()")
-        if np.ndim(action) != 0 or int(action) not in (0, 1) or int(action) != action:
-            raise ValueError(f"action must be 0 (continue) or 1 (stop), got {action!r}")
-        stop = bool(int(action)) or self.sim.controller.stopped
+        stop = stop_flag(action) or self.sim.controller.stopped
         starting_stop = stop and not self.sim.controller.stopped
         t = self._sample.signals.t
         self.driver.before_step(t)

@@ -102,6 +102,10 @@ def run(args: argparse.Namespace) -> None:
     from bdob_gym.rl.checks import require_rl_extra
 
     env_kwargs = json_object(args.env_kwargs, "--env-kwargs")
+    if args.command == "train":
+        from bdob_gym.rl.train import check_reach_env
+
+        check_reach_env(args.env, "--env")  # before the extra, the run folder or any environment
     if args.command == "train" and args.reaction is not None:
         env_kwargs = _with_reaction(env_kwargs, args.reaction, "--reaction")
     if args.command == "train":

@@ -32,7 +32,9 @@ from typing import Any
 import gymnasium as gym
 
 import bdob_gym  # noqa: F401  (registers the environments, also in subprocesses)
+from bdob_gym.envs.reach import ReachEnv
 from bdob_gym.envs.safety import SafetyStop, calibrate_stop, detector_with_thresholds
+from bdob_gym.registration import REACH
 from bdob_gym.rl import ALGORITHMS
 
 log = logging.getLogger(__name__)
@@ -58,12 +60,45 @@ EPISODE_KEYS = (
 )
 
 
+def reach_env_ids() -> list[str]:
+    """The registered environments `train` can train on: those whose entry point is `ReachEnv` (or a
+    subclass), the one family with velocity actions, a success flag and a stop monitor to install."""
+    return [
+        env_id
+        for env_id, spec in gym.registry.items()
+        if spec.entry_point == REACH
+        or (isinstance(spec.entry_point, type) and issubclass(spec.entry_point, ReachEnv))
+    ]
+
+
+def check_reach_env(env_id: str, name: str = "env_id") -> None:
+    """``env_id`` is a registered reach environment (`reach_env_ids`), checked before a run folder or an
+    environment exists; otherwise a one-line ValueError naming ``name``, the id and the supported ids."""
+    supported = f"supported: {', '.join(reach_env_ids())}"
+    if env_id not in gym.registry:
+        raise ValueError(f"{name} {env_id!r} is not registered; {supported}")
+    entry_point = gym.spec(env_id).entry_point
+    if entry_point == REACH:
+        return
+    if isinstance(entry_point, str):
+        try:
+            entry_point = gym.envs.registration.load_env_creator(entry_point)
+        except Exception as exc:  # a missing dependency of another family: say so, in one line
+            raise ValueError(
+                f"{name} {env_id!r}: its entry point {entry_point} does not load "
+                f"({' '.join(str(exc).split())}); {supported}"
+            ) from exc
+    if not (isinstance(entry_point, type) and issubclass(entry_point, ReachEnv)):
+        raise ValueError(f"{name} {env_id!r} is not a reach environment; {supported}")
+
+
 @dataclass
 class TrainConfig:
     """What to train, on what, for how long.
 
     Attributes:
-        env_id: a reach environment id (``bdob_gym/PandaReach-v0``, ``bdob_gym/Keti7Reach-v0``).
+        env_id: a reach environment id (``bdob_gym/PandaReach-v0``, ``bdob_gym/Keti7Reach-v0``; any
+            other is refused here, `check_reach_env`).
         algo: ``ppo``, ``sac`` or ``td3``.
         timesteps: agent steps in all environments together.
         n_envs: parallel environments.
@@ -100,8 +135,7 @@ class TrainConfig:
     torch_threads: int = 1
 
     def __post_init__(self) -> None:
-        if self.env_id not in gym.registry:
-            raise ValueError(f"env_id {self.env_id!r} is not registered; e.g. bdob_gym/PandaReach-v0")
+        check_reach_env(self.env_id)
         if self.algo not in ALGORITHMS:
             raise ValueError(f"algo must be one of {', '.join(ALGORITHMS)}, got {self.algo!r}")
         for name in ("timesteps", "n_envs", "calibration_episodes", "eval_episodes", "torch_threads"):

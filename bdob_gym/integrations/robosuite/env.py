@@ -297,10 +297,12 @@ class RobosuiteEnv(gym.Env):
 
     # -- Gymnasium API -----------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        from bdob_gym.envs.stop_signal import reset_options
+
+        plant_seed = reset_options(options).get("plant_seed")  # before anything is drawn: a typo is refused
         super().reset(seed=seed)
         error_rng, sensor_rng, contact_rng = self.np_random.spawn(3)
         rs_seed = int(self.np_random.integers(2**32))
-        plant_seed = (options or {}).get("plant_seed")
         instance_rng = None
         if plant_seed is not None:
             error_rng, instance_rng = np.random.default_rng(plant_seed).spawn(2)
