@@ -35,6 +35,12 @@ from bdob_gym.truth import Recording
 
 # Magnitudes no sensor of an arm produces: beyond them an input is a fault, not a measurement.
 PLAUSIBLE = {"q": 1e3, "dq": 1e3, "tau": 1e5, "tau_cmd": 1e5}  # rad, rad/s, N m, N m
+DT_MIN_S = 1e-6
+"""Shortest time step accepted, s (a 1 MHz sample rate): a shorter one is a duplicated or glitched stamp,
+whose differences (q'' by differencing, u / dt) would turn sensor noise into huge estimates."""
+Q_SLACK_RAD = 0.5
+"""How far (rad) a measured joint position may lie outside the robot's joint range before it is a fault:
+a limit's soft constraint and an encoder's calibration stay well inside it; q + 100 rad does not."""
 
 
 class DetectorOutput(NamedTuple):
@@ -225,6 +231,8 @@ def behind(t: Any, t_prev: float | None, dt_max: float) -> bool:
 
 
 def dt_fault(dt: float, dt_max: float) -> str:
+    if dt < DT_MIN_S:
+        return f"time step dt = {dt:.3g} s is below dt_min = {DT_MIN_S:g} s (a duplicated or glitched stamp)"
     return f"time step dt = {dt:.3g} s exceeds dt_max = {dt_max:g} s"
 
 
@@ -274,6 +282,8 @@ class Detector(ABC):
             )
         self._dof = robot.dof
         self._dt_max = float(getattr(params, "dt_max", math.inf))
+        self._q_low = np.asarray(robot.q_min, dtype=float) - Q_SLACK_RAD
+        self._q_high = np.asarray(robot.q_max, dtype=float) + Q_SLACK_RAD
         self._restart_state()
         self._setup()
         self.stop = stop if stop is not None else self._default_stop()
@@ -390,8 +400,10 @@ class Detector(ABC):
     def advance(self, t: float, q, dq, tau, tau_cmd, terms: NominalTerms | None) -> DetectorOutput:
         """`update` for a sample already validated (by `validate`, e.g. once for a `DetectorBank`)."""
         try:
-            if self._live and t - self._t_prev > self._dt_max:
+            if self._live and not DT_MIN_S <= t - self._t_prev <= self._dt_max:
                 return self.fail(dt_fault(t - self._t_prev, self._dt_max))
+            if not kernels.within(q, self._q_low, self._q_high):
+                return self.fail(self.range_fault(q))
             if terms is None and self.needs_terms:
                 terms = self.nominal.terms(q, dq)
             if self._live:
@@ -413,6 +425,14 @@ class Detector(ABC):
             return out
         except Exception as exc:  # fail safe: nothing escapes update
             return self.fail(f"{type(exc).__name__}: {exc}")
+
+    def range_fault(self, q: np.ndarray) -> str:
+        """Why ``q`` is implausible for this robot (outside its joint range by more than `Q_SLACK_RAD`)."""
+        j = int(np.flatnonzero(~((q >= self._q_low) & (q <= self._q_high)))[0])
+        return (
+            f"q[{j}] = {q[j]:.4g} rad lies outside the joint range [{self.robot.q_min[j]:.3g}, "
+            f"{self.robot.q_max[j]:.3g}] rad by more than {Q_SLACK_RAD:g} rad"
+        )
 
     def fail(self, fault: str) -> DetectorOutput:
         """The fail-safe output: stop, with the reason; the estimator restarts at the next valid sample,
@@ -493,8 +513,10 @@ class Detector(ABC):
             value = getattr(rec, name)
             if value is not None:
                 ok &= np.all(np.isfinite(value) & (np.abs(value) <= PLAUSIBLE[name]), axis=1)
+        in_range = np.all((rec.q >= self._q_low) & (rec.q <= self._q_high), axis=1)
+        ok &= in_range
         dt = np.diff(rec.t)
-        if np.all(ok) and np.all((dt > 0) & (dt <= self._dt_max)):
+        if np.all(ok) and np.all((dt >= DT_MIN_S) & (dt <= self._dt_max)):
             return ok
         # Something is wrong: follow `update`'s time line row by row (plain floats, no arrays).
         valid = np.zeros(len(rec), dtype=bool)
@@ -503,7 +525,11 @@ class Detector(ABC):
         dt_max = self._dt_max
         for k, tk in enumerate(rec.t.tolist()):
             before = t_prev
-            if ok[k] and (t_prev is None or tk > t_prev) and not (live and tk - t_prev > dt_max):
+            if (
+                ok[k]
+                and (t_prev is None or tk > t_prev)
+                and not (live and not DT_MIN_S <= tk - t_prev <= dt_max)
+            ):
                 valid[k], t_prev, live = True, tk, True
                 continue
             live = False
@@ -518,7 +544,7 @@ class Detector(ABC):
                 dq=rec.dq[k],
                 tau=rec.tau[k],
                 tau_cmd=None if rec.tau_cmd is None else rec.tau_cmd[k],
-            )
+            ) or self.range_fault(rec.q[k])
             if behind(tk, t_prev, dt_max):
                 t_prev = None
         return valid

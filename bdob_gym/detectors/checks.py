@@ -11,6 +11,34 @@ from typing import Any
 
 import numpy as np
 
+BOUNDS: dict[str, tuple[float, float, str]] = {
+    "dt_max": (1e-5, 1.0, "s"),
+    "k_noise": (1e-2, 1e5, "rad/s"),
+    "gain": (1e-3, 1e5, "1/s"),
+    "w_low": (1e-3, 1e4, "rad/s"),
+    "U": (1e-3, 1e4, "rad/s"),
+    "V": (0.0, 1e3, ""),
+    "inertia": (1e-6, 1e4, "kg m^2"),
+    "vendor_thresholds": (1e-3, 1e5, "N m"),
+}
+"""Physically meaningful range of each named detector parameter (SI): a control period from 10 us to 1 s;
+filter corners and observer gains from 1 mrad/s (a 17-minute time constant) to 1e5 rad/s (beyond any
+control rate's Nyquist frequency); DOB inertias from a gram-millimetre-scale wrist to a large base axis;
+thresholds from 1 mN m to 100 kN m. A value outside is a typo or an exponent slip, refused at construction
+(1e-300 or 1e300 would pass every positivity check and silently disable the detector)."""
+
+
+def bounded(name: str, array: np.ndarray) -> None:
+    """Refuse values of parameter ``name`` outside its `BOUNDS` (if it has one)."""
+    if name not in BOUNDS:
+        return
+    low, high, unit = BOUNDS[name]
+    values = np.atleast_1d(np.asarray(array, dtype=float))
+    bad = values[(values < low) | (values > high)]
+    if len(bad):
+        unit = f" {unit}" if unit else ""
+        raise ValueError(f"{name} must lie in [{low:g}, {high:g}]{unit}, got {float(bad[0])!r}")
+
 
 def _is_real(value: Any) -> bool:
     """A real number that is not a bool (``True`` is an int to Python, never a gain to a user)."""
@@ -25,6 +53,7 @@ def number(name: str, value: Any, *, minimum: float = 0.0, inclusive: bool = Fal
     if value < minimum or (value == minimum and not inclusive):
         bound = ">=" if inclusive else ">"
         raise ValueError(f"{name} must be {bound} {minimum:g}, got {value!r}")
+    bounded(name, np.array(value))
     return value
 
 
@@ -43,6 +72,7 @@ def positive(name: str, value: Any) -> np.ndarray:
     array = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(array)) or np.any(array <= 0):
         raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    bounded(name, array)
     return array
 
 

@@ -129,6 +129,15 @@ def plausible(q, dq, tau, tau_cmd):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def within(q, low, high):  # pragma: no cover - compiled
+    """Every element of ``q`` within [low_i, high_i] (NaN fails)."""
+    for i in range(q.shape[0]):
+        if not (low[i] <= q[i] <= high[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
 def momentum_band(p, ctdq, g, fr, tau, dq, S, H, dt, am3, V, U):  # pragma: no cover - compiled
     """`momentum_lowpass` then `band_highpass`: one call per step of a band-pass detector."""
     momentum_increment(p, S[P_PREV], ctdq, g, fr, S[H1], S[H2], am3, dt, tau, S[U_ROW])

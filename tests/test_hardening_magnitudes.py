@@ -1,0 +1,83 @@
+"""Absurd magnitudes: parameters that pass every positivity check but no physical one, a time step of a
+picosecond, a joint position 100 rad outside the arm's range. Each is refused or flagged as a fault."""
+
+import numpy as np
+import pytest
+
+from bdob_gym import detectors
+from bdob_gym.detectors.base import DT_MIN_S, Q_SLACK_RAD
+from bdob_gym.truth import Recording
+
+
+@pytest.mark.parametrize(
+    ("name", "param", "value"),
+    [
+        ("rob", "dt_max", 1e-300),
+        ("rob", "gain", 1e-300),
+        ("rob", "gain", 1e300),
+        ("fixed_band_dob", "w_low", 1e300),
+        ("bdob", "V", 1e300),
+        ("bdob", "U", 1e300),
+        ("bdob", "U", 1e-300),
+        ("bdob", "k_noise", 1e-300),
+        ("energy", "gain", 1e300),
+        ("torque_threshold", "vendor_thresholds", 1e300),
+    ],
+)
+def test_absurd_parameters_are_refused_naming_them(name, param, value):
+    with pytest.raises(ValueError, match=rf"^{param} must lie in \["):
+        detectors.make(name, "planar2", **{param: value})
+
+
+def _rest(robot: str, steps: int = 200, dt: float = 1e-3) -> Recording:
+    from bdob_gym import robots
+
+    r = robots.resolve(robot)
+    n = r.dof
+    t = np.arange(steps) * dt
+    q = np.tile(r.home, (steps, 1))
+    from bdob_gym.nominal import NominalModel
+
+    g = NominalModel(r).terms(r.home, np.zeros(n)).G
+    return Recording(
+        t=t, q=q, dq=np.zeros((steps, n)), tau=np.tile(g, (steps, 1)), tau_cmd=np.tile(g, (steps, 1))
+    )
+
+
+@pytest.mark.parametrize("name", ["rob", "bdob", "torque_threshold", "energy"])
+def test_a_picosecond_step_is_a_fault_not_a_collision(name):
+    rec = _rest("planar2")
+    t = rec.t.copy()
+    t[100:] -= t[100] - t[99] - 1e-12  # row 100 comes 1e-12 s after row 99
+    glitch = Recording(t=t, q=rec.q, dq=rec.dq, tau=rec.tau, tau_cmd=rec.tau_cmd)
+    det = detectors.make(name, "planar2")
+    detectors.calibrate(det, [rec])
+    result = det.evaluate(glitch)
+    assert result.alarm[100] and "dt_min" in result.fault[100]
+    # online: the same
+    out = det.reset(t[0], rec.q[0], rec.dq[0], rec.tau[0])
+    for k in range(1, 101):
+        out = det.update(t[k], rec.q[k], rec.dq[k], rec.tau[k], rec.tau_cmd[k])
+    assert out.alarm and out.fault is not None and "dt_min" in out.fault
+    assert DT_MIN_S == 1e-6
+
+
+@pytest.mark.parametrize("name", ["rob", "bdob", "torque_threshold"])
+def test_a_joint_far_outside_its_range_is_a_fault(name):
+    rec = _rest("planar2")
+    q = rec.q.copy()
+    q[50, 1] += 100.0
+    bad = Recording(t=rec.t, q=q, dq=rec.dq, tau=rec.tau, tau_cmd=rec.tau_cmd)
+    det = detectors.make(name, "planar2")
+    detectors.calibrate(det, [rec])
+    result = det.evaluate(bad)
+    assert result.alarm[50] and "outside the joint range" in result.fault[50] and "q[1]" in result.fault[50]
+    out = det.reset(rec.t[0], rec.q[0], rec.dq[0], rec.tau[0])
+    for k in range(1, 51):
+        out = det.update(rec.t[k], q[k], rec.dq[k], rec.tau[k], rec.tau_cmd[k])
+    assert out.alarm and "outside the joint range" in out.fault
+    # within the slack it is a measurement, not a fault
+    q_near = rec.q.copy()
+    q_near[:, 0] = 3.1 + 0.9 * Q_SLACK_RAD  # planar2's limit is 3.1 rad
+    near = Recording(t=rec.t, q=q_near, dq=rec.dq, tau=rec.tau, tau_cmd=rec.tau_cmd)
+    assert all("outside" not in f for f in det.evaluate(near).fault)
