@@ -275,6 +275,13 @@ def main(argv: list[str] | None = None) -> int:
     _logging(args.verbose)
     try:
         code = _run(args)
+    except BrokenPipeError:
+        # the reader of a pipe stopped early (``bdob-gym check-robot ... | head``): end quietly, as a
+        # program killed by SIGPIPE does; stdout goes to /dev/null so that the interpreter's final flush
+        # cannot raise again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
     except (ValueError, OSError, MissingExtraError) as exc:
         # MissingExtraError: an optional extra not installed (robosuite tasks), named in the message.
         # OSError: a missing or unwritable file, a full disk (ENOSPC); a bench run then resumes with --resume

@@ -45,6 +45,8 @@ class Recording:
             raise ValueError(
                 f"recording q, dq, tau shapes differ: {self.q.shape}, {self.dq.shape}, {self.tau.shape}"
             )
+        if self.tau_cmd is not None and self.tau_cmd.shape != self.q.shape:
+            raise ValueError(f"recording tau_cmd has shape {self.tau_cmd.shape}, q {self.q.shape}")
 
     def __len__(self) -> int:
         return len(self.t)

@@ -3,7 +3,8 @@
     python scripts/leaderboard.py [--suite standard-v1] [--workers 2] [--out DIR] [--extra pkg.mod:Det]
 
 Resumable (rerun the same command after an interruption; ``timing.json`` keeps the wall time of every
-part). Writes the run folder and copies its table to LEADERBOARD.md at the repository root, with the
+part). Writes the run folder and, for the headline suite only, copies its table to LEADERBOARD.md at the
+repository root (another suite's table goes into its run folder), with the
 command, the timings and the suite's description.
 """
 
@@ -21,11 +22,17 @@ from bdob_gym.detectors.registry import BUILTIN
 ROOT = Path(__file__).resolve().parent.parent
 
 
+HEADLINE = "standard-v1"
+"""The suite whose table is the repository's LEADERBOARD.md; any other suite's goes into its run folder."""
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--suite", default="standard-v1")
+    parser.add_argument(
+        "--suite", default=HEADLINE, help="a suite; only the headline suite writes LEADERBOARD.md"
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=None, help="run folder (default runs/<suite>)")
     parser.add_argument("--extra", action="append", default=[], help="plugin detector, module:Class")
@@ -67,6 +74,13 @@ def main() -> None:
         f"recording {record / 60:.1f} min, closed loop {closed / 60:.1f} min, "
         f"replay scoring {replay / 60:.1f} min; calibration not counted).\n"
     )
+    if suite.name != HEADLINE:  # another suite's table must not replace the committed headline
+        (out / "LEADERBOARD.md").write_text(text)
+        print(text)
+        print(
+            f"(suite {suite.name} is not the headline suite {HEADLINE}: written to {out / 'LEADERBOARD.md'})"
+        )
+        return
     # the real-robot section (scripts/leaderboard_real.py) is kept as it is
     from leaderboard_real import kept_section
 

@@ -81,3 +81,25 @@ def test_a_joint_far_outside_its_range_is_a_fault(name):
     q_near[:, 0] = 3.1 + 0.9 * Q_SLACK_RAD  # planar2's limit is 3.1 rad
     near = Recording(t=rec.t, q=q_near, dq=rec.dq, tau=rec.tau, tau_cmd=rec.tau_cmd)
     assert all("outside" not in f for f in det.evaluate(near).fault)
+
+
+# -- offline against online at row 0; the recording's tau_cmd width ----------------------------------------
+@pytest.mark.parametrize("name", ["rob", "bdob", "torque_threshold", "energy", "dob", "fixed_band_dob"])
+def test_row_0_tau_cmd_is_read_neither_online_nor_offline(name):
+    rec = _rest("planar2")
+    cmd = rec.tau_cmd.copy()
+    cmd[0] = np.nan  # reset() takes no tau_cmd: the value at row 0 never reaches the detector online
+    odd = Recording(t=rec.t, q=rec.q, dq=rec.dq, tau=rec.tau, tau_cmd=cmd)
+    det = detectors.make(name, "planar2")
+    detectors.calibrate(det, [rec])
+    offline = det.evaluate(odd)
+    online = [det.reset(rec.t[0], rec.q[0], rec.dq[0], rec.tau[0])]
+    online += [det.update(rec.t[k], rec.q[k], rec.dq[k], rec.tau[k], cmd[k]) for k in range(1, len(rec))]
+    assert [o.fault or "" for o in online] == list(offline.fault)
+    np.testing.assert_allclose(np.array([o.signal for o in online]), offline.signal, rtol=0, atol=1e-9)
+
+
+def test_a_recording_refuses_a_tau_cmd_of_another_width():
+    rec = _rest("planar2")
+    with pytest.raises(ValueError, match=r"tau_cmd has shape \(200, 3\), q \(200, 2\)"):
+        Recording(t=rec.t, q=rec.q, dq=rec.dq, tau=rec.tau, tau_cmd=np.zeros((200, 3)))

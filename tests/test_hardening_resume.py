@@ -87,3 +87,54 @@ def test_a_folder_of_validation_rows_only_is_one_line_and_an_empty_table_a_clear
         report.write(copy, plots=False)
     assert main(["leaderboard", str(copy), "--no-plots"]) == 2
     assert report.compact([]) == "no detector has a scored test episode: nothing to rank"
+
+
+# -- small ones ----------------------------------------------------------------------------------------------
+def test_a_truncated_calibration_file_is_named(planar_run, tmp_path):
+    suite, out, _ = planar_run
+    copy = tmp_path / "run"
+    shutil.copytree(out, copy)
+    key = next(iter(suite.calibration()))
+    path = runner.calibration_path(copy, key, DETECTORS)
+    path.write_text(path.read_text()[:20])
+    with pytest.raises(ValueError, match=rf"{path.name}: a damaged calibration file"):
+        benchmark.run(suite, DETECTORS, copy, resume=True, progress=False)
+
+
+def test_only_the_headline_suite_writes_the_committed_leaderboard(tmp_path, monkeypatch):
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    scripts = Path(__file__).resolve().parents[1] / "scripts"
+    monkeypatch.syspath_prepend(str(scripts))
+    spec = importlib.util.spec_from_file_location("leaderboard_script", scripts / "leaderboard.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    root = tmp_path / "repo"
+    root.mkdir()
+    (root / "LEADERBOARD.md").write_text("committed headline\n")
+    monkeypatch.setattr(module, "ROOT", root)
+    monkeypatch.setattr(module, "BUILTIN", {"rob": "bdob_gym.detectors.rob:ROB"})
+    monkeypatch.setattr(
+        sys, "argv", ["leaderboard.py", "--suite", "smoke", "--workers", "1", "--out", str(tmp_path / "s")]
+    )
+    module.main()
+    assert (root / "LEADERBOARD.md").read_text() == "committed headline\n"
+    assert "smoke" in (tmp_path / "s" / "LEADERBOARD.md").read_text()
+
+
+def test_a_closed_pipe_ends_quietly():
+    import subprocess
+    import sys
+
+    p = subprocess.Popen(
+        [sys.executable, "-m", "bdob_gym", "check-robot", "planar2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    p.stdout.close()  # the reader is gone before anything was written (``| head`` that has finished)
+    err = p.stderr.read().decode()
+    p.wait(timeout=300)
+    assert "Broken pipe" not in err and "Traceback" not in err, err
+    assert p.returncode == 141

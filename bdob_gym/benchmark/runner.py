@@ -699,7 +699,13 @@ def _run_locked(
     for key, scenarios in calibration.items():
         path = calibration_path(out, key, detector_names)
         if path.exists():
-            thresholds[key] = json.loads(path.read_text())
+            try:
+                thresholds[key] = json.loads(path.read_text())
+            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+                raise ValueError(
+                    f"{path}: a damaged calibration file ({exc}); delete it and rerun with --resume to "
+                    "calibrate that robot again"
+                ) from None
         else:
             todo.append((key, scenarios, detector_names))
     with bar(total=len(todo), desc="calibrate", unit="key") as pbar:

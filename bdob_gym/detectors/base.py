@@ -512,7 +512,10 @@ class Detector(ABC):
         for name in ("q", "dq", "tau", "tau_cmd"):
             value = getattr(rec, name)
             if value is not None:
-                ok &= np.all(np.isfinite(value) & (np.abs(value) <= PLAUSIBLE[name]), axis=1)
+                good = np.all(np.isfinite(value) & (np.abs(value) <= PLAUSIBLE[name]), axis=1)
+                if name == "tau_cmd":  # `reset` takes no tau_cmd: row 0's is never read online either
+                    good[0] = True
+                ok &= good
         in_range = np.all((rec.q >= self._q_low) & (rec.q <= self._q_high), axis=1)
         ok &= in_range
         dt = np.diff(rec.t)
