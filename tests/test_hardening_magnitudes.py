@@ -103,3 +103,48 @@ def test_a_recording_refuses_a_tau_cmd_of_another_width():
     rec = _rest("planar2")
     with pytest.raises(ValueError, match=r"tau_cmd has shape \(200, 3\), q \(200, 2\)"):
         Recording(t=rec.t, q=rec.q, dq=rec.dq, tau=rec.tau, tau_cmd=np.zeros((200, 3)))
+
+
+# -- warm-up after a fault on a moving arm -----------------------------------------------------------------
+def _moving(robot: str, seconds: float, seed: int) -> Recording:
+    from bdob_gym.control import PointToPoint
+    from bdob_gym.robots import resolve
+    from bdob_gym.simulation import ArmSimulation
+
+    r = resolve(robot)
+    rng = np.random.default_rng(seed)
+    waypoints = r.home + rng.uniform(-0.6, 0.6, (4, r.dof))
+    sim = ArmSimulation(
+        r,
+        model_error="paper",
+        sensors="realistic",
+        trajectory=PointToPoint(waypoints, (0.6,) * 4, cycle=True),
+    )
+    samples = [sim.reset(seed=seed, plant_seed=0)] + [
+        sim.step() for _ in range(round(seconds / sim.control_dt))
+    ]
+    get = lambda k: np.array([getattr(s.signals, k) for s in samples])  # noqa: E731
+    return Recording(t=get("t"), q=get("q"), dq=get("dq"), tau=get("tau"), tau_cmd=get("tau_cmd"))
+
+
+@pytest.mark.parametrize(("name", "k"), [("fixed_band_dob", 1200), ("fixed_band_dob", 2000), ("rob", 800)])
+def test_no_unflagged_alarm_follows_a_nan_on_a_moving_arm(name, k):
+    """One NaN sample in the middle of a motion: the restarted estimator's transient stays flagged as
+    warm-up until its output is back within the thresholds (on moving data it can outlast warmup_s)."""
+    # a moving panda: before the fix, 25-214 unflagged alarms followed the stated warm-up
+    calibration, rec = _moving("panda", 3.0, seed=1), _moving("panda", 3.0, seed=2)
+    det = detectors.make(name, "panda")
+    detectors.calibrate(det, [calibration])
+    tau = rec.tau.copy()
+    tau[k, 0] = np.nan
+    bad = Recording(t=rec.t, q=rec.q, dq=rec.dq, tau=tau, tau_cmd=rec.tau_cmd)
+    clean, result = det.evaluate(rec), det.evaluate(bad)
+    after = slice(k, None)
+    unflagged = result.alarm[after] & (result.fault[after] == "")
+    # alarms the clean recording also raises (a calibration of 3 s may leave a few) are not the fault's
+    assert not np.any(unflagged & ~clean.alarm[after]), np.flatnonzero(unflagged)[:5]
+    online = [det.reset(bad.t[0], bad.q[0], bad.dq[0], bad.tau[0])]
+    online += [
+        det.update(bad.t[j], bad.q[j], bad.dq[j], bad.tau[j], bad.tau_cmd[j]) for j in range(1, len(bad))
+    ]
+    assert [o.fault or "" for o in online] == list(result.fault)

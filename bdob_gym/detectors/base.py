@@ -15,7 +15,9 @@ output has ``alarm=True`` and ``fault`` says why; the estimator restarts from th
 integrals cannot bridge a sample it could not trust). A time stamp more than ``dt_max`` behind the last
 valid one (a clock that restarted, or a glitched stamp that was accepted) also restarts the time line: the
 sample after it is accepted again. After a fault restart the estimator's transient is flagged for
-``warmup_s`` (``fault = "warm-up after <reason>"``, alarm raised). Bad *parameters* raise ``ValueError`` at
+``warmup_s``, and then until its output has stayed within its thresholds for ``warmup_s`` (at most
+``WARMUP_MAX_S``; ``fault = "warm-up after <reason>"``, alarm raised), so that an estimator that settles
+slower on a moving arm than at rest raises no unflagged alarm. Bad *parameters* raise ``ValueError`` at
 construction, in one line naming the parameter; so does a nominal model of another robot.
 """
 
@@ -38,6 +40,8 @@ PLAUSIBLE = {"q": 1e3, "dq": 1e3, "tau": 1e5, "tau_cmd": 1e5}  # rad, rad/s, N m
 DT_MIN_S = 1e-6
 """Shortest time step accepted, s (a 1 MHz sample rate): a shorter one is a duplicated or glitched stamp,
 whose differences (q'' by differencing, u / dt) would turn sensor noise into huge estimates."""
+WARMUP_MAX_S = 2.0
+"""Longest warm-up flag after a fault restart, s (see `warm_on`)."""
 Q_SLACK_RAD = 0.5
 """How far (rad) a measured joint position may lie outside the robot's joint range before it is a fault:
 a limit's soft constraint and an encoder's calibration stay well inside it; q + 100 rad does not."""
@@ -230,6 +234,18 @@ def behind(t: Any, t_prev: float | None, dt_max: float) -> bool:
     return t_prev is not None and _real_time(t) and t_prev - float(t) > dt_max
 
 
+def warm_on(since: float, quiet: float, warmup: float) -> bool:
+    """Whether the warm-up flag is still on, ``since`` seconds after a fault restart, the output having been
+    within its thresholds for the last ``quiet`` seconds (NaN: above them now): on for ``warmup``, then
+    until the output has stayed within its thresholds for ``warmup`` (a transient that settles slower on a
+    moving arm than at rest), at most `WARMUP_MAX_S`."""
+    if since == 0.0 or since < warmup:
+        return True
+    if since >= WARMUP_MAX_S:
+        return False
+    return not quiet >= warmup  # NaN (above now) keeps it on
+
+
 def dt_fault(dt: float, dt_max: float) -> str:
     if dt < DT_MIN_S:
         return f"time step dt = {dt:.3g} s is below dt_min = {DT_MIN_S:g} s (a duplicated or glitched stamp)"
@@ -294,6 +310,7 @@ class Detector(ABC):
         self._live = False
         self._restart: str | None = None  # the fault the estimator restarts after
         self._warm: str | None = None  # the warm-up flag, while it lasts
+        self._quiet_from = math.nan  # since when the output is within its thresholds (in a warm-up)
         self._t_restart = math.nan
 
     def _fresh(self) -> None:
@@ -413,13 +430,18 @@ class Detector(ABC):
                 self._live = True
                 if self._restart is not None:  # a restart after a fault: flag the warm-up
                     self._warm, self._t_restart, self._restart = f"warm-up after {self._restart}", t, None
+                    self._quiet_from = math.nan
             tests = kernels.decide(signal, self._contact_limit, self._collision_limit)
             if tests < 0:
                 return self.fail("estimate is not finite (inputs out of the model's range)")
             self._t_prev = t
             out = self._decide(signal, tests)
             if self._warm is not None:
-                if t == self._t_restart or t - self._t_restart < self.warmup_s:
+                if tests & 2:
+                    self._quiet_from = math.nan
+                elif math.isnan(self._quiet_from):
+                    self._quiet_from = t
+                if warm_on(t - self._t_restart, t - self._quiet_from, self.warmup_s):
                     return DetectorOutput(out.signal, out.threshold, True, 2, self._warm)
                 self._warm = None
             return out
@@ -492,9 +514,8 @@ class Detector(ABC):
             # Debounce restarts after a fault, as online.
             level[start:stop] = self.stop.levels(signal[start:stop])
             if start > 0:  # a restart after the fault of the row before: its warm-up is flagged
-                since = rec.t[start:stop] - rec.t[start]
-                warm = start + np.flatnonzero(since < warmup)
-                warm = np.union1d(warm, [start])
+                end = self._warm_end(rec.t[start:stop], signal[start:stop], warmup)
+                warm = start + np.arange(end)
                 fault[warm] = f"warm-up after {fault[start - 1]}"
                 level[warm] = 2
         broken = valid & ~np.all(np.isfinite(signal), axis=1)
@@ -503,6 +524,19 @@ class Detector(ABC):
         return OfflineResult(
             signal=signal, threshold=self.thresholds, level=level, alarm=level == 2, fault=fault
         )
+
+    def _warm_end(self, t: np.ndarray, signal: np.ndarray, warmup: float) -> int:
+        """How many rows of a segment that restarts after a fault are flagged as warm-up (as online)."""
+        quiet_from = math.nan
+        for p in range(len(t)):  # the restart row too: online sets its quiet time there
+            above = bool(np.any(np.abs(signal[p]) > self._collision_limit))
+            if above:
+                quiet_from = math.nan
+            elif math.isnan(quiet_from):
+                quiet_from = t[p]
+            if not warm_on(t[p] - t[0], t[p] - quiet_from, warmup):
+                return p
+        return len(t)
 
     def _valid_rows(self, rec: Recording, fault: np.ndarray) -> np.ndarray:
         """Rows that `update` accepts from `reset` on (the reasons are filled in for the others): the
