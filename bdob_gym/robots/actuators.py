@@ -6,7 +6,8 @@ a plain torque motor: joint torque = ``scale * ctrl`` with ``scale = gear[0] * g
 ``<motor>``, or a ``<general>`` with fixed gain, no bias, no activation dynamics, no delay, no actuator
 armature or damping), ``scale`` finite and nonzero, and a torque limit: the tightest of the control range
 (times ``scale``), the actuator's force range (times ``gear``) and the joint's ``actuatorfrcrange``. The
-limit bdob-gym uses is symmetric: ``tau_max = min(-low, high)``, so the range must hold both signs.
+limit bdob-gym uses is symmetric: ``tau_max = min(-low, high)``, so the range must hold both signs, and
+at most `TAU_MAX_BOUND` (a ``ctrlrange`` of 1e30 is a missing limit, not a motor).
 
 An arm that fails is refused at load (`bdob_gym.robots.from_mjcf`) and when its scene is built
 (`bdob_gym.robots.scene.build_scene`), with one line naming the joint, instead of being simulated with
@@ -24,6 +25,12 @@ import numpy as np
 
 if TYPE_CHECKING:  # MuJoCo is imported on first use: ``import bdob_gym`` stays light
     import mujoco
+
+
+TAU_MAX_BOUND = 1e6
+"""Largest joint torque limit accepted, N m. The base axes of the heaviest industrial arms (2.3 t payload)
+stay below about 1e5 N m. MuJoCo takes a control above 1e10 for a diverged one and applies no actuator
+force at all (measured: a command of 2e10 N m reaches the joints as 0, on every joint)."""
 
 
 @dataclass(frozen=True)
@@ -71,21 +78,26 @@ def _plain_torque_problem(model: mujoco.MjModel, a: int) -> str | None:
     return None
 
 
-def _torque_range(model: mujoco.MjModel, a: int, j: int, scale: float) -> tuple[float, float] | None:
-    """The joint torque range that actuator ``a`` on joint ``j`` can apply, N m, or None without a limit."""
-    low, high, limited = -math.inf, math.inf, False
+def _torque_range(model: mujoco.MjModel, a: int, j: int, scale: float) -> tuple[float, float, str] | None:
+    """The joint torque range that actuator ``a`` on joint ``j`` can apply, N m, and the attribute that
+    sets its tighter end, or None without a limit."""
     gear = float(model.actuator_gear[a, 0])
     candidates = []
     if model.actuator_ctrllimited[a]:
-        candidates.append(scale * model.actuator_ctrlrange[a])
+        candidates.append(("its ctrlrange", scale * model.actuator_ctrlrange[a]))
     if model.actuator_forcelimited[a]:
-        candidates.append(gear * model.actuator_forcerange[a])
+        candidates.append(("its forcerange", gear * model.actuator_forcerange[a]))
     if model.jnt_actfrclimited[j]:
-        candidates.append(np.asarray(model.jnt_actfrcrange[j]))
-    for bounds in candidates:
+        candidates.append(("the joint's actuatorfrcrange", np.asarray(model.jnt_actfrcrange[j])))
+    if not candidates:
+        return None
+    low, high, source, tightest = -math.inf, math.inf, "", math.inf
+    for what, bounds in candidates:
         lo, hi = sorted(float(b) for b in bounds)
-        low, high, limited = max(low, lo), min(high, hi), True
-    return (low, high) if limited else None
+        low, high = max(low, lo), min(high, hi)
+        if min(-lo, hi) < tightest:
+            source, tightest = what, min(-lo, hi)
+    return low, high, source
 
 
 def joint_motors(model: mujoco.MjModel, joints: Sequence[int], source: object = "") -> tuple[JointMotor, ...]:
@@ -138,6 +150,12 @@ def joint_motors(model: mujoco.MjModel, joints: Sequence[int], source: object = 
             raise ValueError(
                 f"{label} can apply joint torques in [{bounds[0]:g}, {bounds[1]:g}] N m only; "
                 "a range around 0 (-tau_max to tau_max) is needed"
+            )
+        if tau_max > TAU_MAX_BOUND:
+            raise ValueError(
+                f"{label} limits the torque to {tau_max:g} N m ({bounds[2]}), beyond the {TAU_MAX_BOUND:g} "
+                "N m of any arm's joint (MuJoCo drops every control once one passes 1e10): give the motor's "
+                "torque limit"
             )
         motors.append(JointMotor(joint=joint, actuator_id=a, name=name, scale=scale, tau_max=tau_max))
     return tuple(motors)

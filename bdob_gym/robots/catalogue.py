@@ -25,6 +25,7 @@ import numpy as np
 
 from bdob_gym.robots.actuators import joint_motors
 from bdob_gym.robots.robot import Robot, is_below
+from bdob_gym.robots.unmodelled import refuse_unmodelled, verify_dynamics
 
 _ASSETS = Path(__file__).parent / "assets"
 
@@ -69,6 +70,12 @@ def from_mjcf(
     ``ctrlrange`` (times its gear), its ``forcerange`` and the joint's ``actuatorfrcrange``, the tightest of
     them; position limits from the joint ``range`` (unlimited joints get +-2 pi).
 
+    Physics the nominal model cannot see (a joint spring, a passive tendon, an equality constraint,
+    ``gravcomp``, fluid forces, an inverted joint range; `bdob_gym.robots.unmodelled`) is refused in one
+    line naming the element, wherever the file sets it (an ``<include>`` too); then Pinocchio and MuJoCo
+    must agree at a few random states (`bdob_gym.robots.unmodelled.verify_dynamics`), or the file is
+    refused naming the joint.
+
     Args:
         path: the MJCF file.
         name: catalogue name; defaults to the MJCF model name.
@@ -97,6 +104,7 @@ def from_mjcf(
         )
     joint_names = tuple(model.joint(j).name for j in hinge)
     motors = joint_motors(model, hinge, path)
+    refuse_unmodelled(model, path)
     tau_max = np.array([m.tau_max for m in motors])
     limited = model.jnt_limited[hinge].astype(bool)
     q_min = np.where(limited, model.jnt_range[hinge, 0], -2 * np.pi)
@@ -119,7 +127,7 @@ def from_mjcf(
         "damping": model.dof_damping[dofs] if damping is None else damping,
         "frictionloss": model.dof_frictionloss[dofs] if frictionloss is None else frictionloss,
     }
-    return Robot(
+    robot = Robot(
         name=name or model.names[: model.names.index(b"\0")].decode() or path.stem,
         mjcf_path=path,
         joint_names=joint_names,
@@ -133,6 +141,8 @@ def from_mjcf(
         **{k: np.asarray(v, dtype=float).copy() for k, v in joint_values.items()},
         description=description or f"from {path}",
     )
+    verify_dynamics(robot, source=path)
+    return robot
 
 
 def _depth(model, body: int) -> int:

@@ -8,7 +8,9 @@
 
 Checks, in order (a check whose input could not be built is skipped):
 
-- ``load``: the robot resolves (catalogue name, registered name or MJCF path) and its file loads;
+- ``load``: the robot resolves (catalogue name, registered name or MJCF path) and its file loads (a file
+  with physics the nominal model cannot see, or whose dynamics disagree with Pinocchio's at a few states,
+  is refused here: `bdob_gym.robots.unmodelled`);
 - ``actuators``: every joint is driven by exactly one torque motor with a usable gear and torque limit
   (`bdob_gym.robots.actuators`), and the robot's torque limits are within what the motors can apply;
 - ``nominal``: Pinocchio reads the same joints from the file (the nominal model can be built);
@@ -36,12 +38,10 @@ from typing import Literal
 import numpy as np
 
 from bdob_gym.robots.robot import Robot
+from bdob_gym.robots.unmodelled import COMPARISONS, INVERSE_DYNAMICS_TOL, differences, random_states
 
 Status = Literal["pass", "fail", "skip"]
 
-INVERSE_DYNAMICS_TOL = 1e-6
-"""Largest Pinocchio-MuJoCo difference, per unit of the largest value compared (plus 1): N m for torques,
-kg m^2 for M. Agreeing models differ by rounding (about 1e-13); a wrong inertia or axis by far more."""
 TRACKING_TOL_RAD = math.radians(1.0)
 """Largest tracking error of the exact-model motion, rad."""
 RESIDUAL_SHARE = 1e-4
@@ -139,15 +139,6 @@ def _compare(name: str, what: str, unit: str, errors: list[float], scales: list[
     )
 
 
-def random_states(robot: Robot, rng: np.random.Generator, count: int):
-    """``count`` states (q, q', q'') inside the joint limits (unlimited joints: within +-pi of home)."""
-    low = np.maximum(robot.q_min, robot.home - np.pi)
-    high = np.minimum(robot.q_max, robot.home + np.pi)
-    for _ in range(count):
-        q = low + (high - low) * rng.uniform(0.05, 0.95, robot.dof)
-        yield q, rng.uniform(-1, 1, robot.dof) * robot.dq_max, rng.uniform(-5, 5, robot.dof)
-
-
 def _actuators(robot: Robot) -> CheckResult:
     import mujoco
 
@@ -209,36 +200,17 @@ def _actuation(plant) -> CheckResult:
 
 
 def _dynamics(plant, nominal, states: int, seed: int) -> list[CheckResult]:
-    import mujoco
-
-    from bdob_gym.nominal import coulomb_friction
-
-    robot, model, data, dofs = plant.robot, plant.model, plant.data, plant.scene.dof_adr
-    full = np.zeros((model.nv, model.nv))
-    err = {"tau": [], "M": [], "G": []}
-    scale = {"tau": [], "M": [], "G": []}
-    for q, dq, ddq in random_states(robot, np.random.default_rng(seed), states):
-        plant.reset(q, dq)
-        data.qacc[:] = 0.0
-        data.qacc[dofs] = ddq
-        mujoco.mj_inverse(model, data)
-        tau_mj = data.qfrc_inverse[dofs] + coulomb_friction(plant.coulomb, dq)
-        tau_pin = nominal.inverse_dynamics(q, dq, ddq)
-        mujoco.mj_fullM(model, full, data.qM)
-        M_mj = full[np.ix_(dofs, dofs)]
-        M_pin = nominal.mass_matrix(q)
-        plant.reset(q)
-        data.qacc[:] = 0.0
-        mujoco.mj_inverse(model, data)
-        G_mj = data.qfrc_inverse[dofs].copy()
-        G_pin = nominal.terms(q, np.zeros(robot.dof)).G
-        for key, a, b in (("tau", tau_pin, tau_mj), ("M", M_pin, M_mj), ("G", G_pin, G_mj)):
-            err[key].append(float(np.max(np.abs(a - b))))
-            scale[key].append(float(np.max(np.abs(b))))
+    """The comparisons of `bdob_gym.robots.unmodelled.differences`, the ones a file passes at load, at
+    ``states`` states."""
+    found = differences(plant, nominal, states, seed)
+    named = {
+        "tau": ("inverse_dynamics", "tau = M q'' + C q' + G + friction"),
+        "M": ("mass_matrix", "M(q), armature included"),
+        "G": ("gravity", "G(q)"),
+    }
     return [
-        _compare("inverse_dynamics", "tau = M q'' + C q' + G + friction", "N m", err["tau"], scale["tau"]),
-        _compare("mass_matrix", "M(q), armature included", "kg m^2", err["M"], scale["M"]),
-        _compare("gravity", "G(q)", "N m", err["G"], scale["G"]),
+        _compare(name, what, COMPARISONS[key][1], found[key][0].max(axis=1).tolist(), found[key][1].tolist())
+        for key, (name, what) in named.items()
     ]
 
 
