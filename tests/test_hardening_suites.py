@@ -219,3 +219,26 @@ def test_the_limits_are_documented_constants():
         low, high = suite_file.DURATION_S
         assert all(low <= s.duration_s <= high for s in suite.tests)
         assert suite_file.CALIBRATION_S[0] <= suite.calibration_s <= suite_file.CALIBRATION_S[1]
+
+
+# -- small ones: a suite's name, one arm named twice ---------------------------------------------------
+@pytest.mark.parametrize("name", ["two\nlines", "a|b", "", "x" * 101, "tick`"])
+def test_a_suite_name_that_would_break_the_leaderboard_is_refused(name):
+    from dataclasses import replace
+
+    from bdob_gym import benchmark
+
+    with pytest.raises(ValueError, match="suite name must be 1-100 printable characters"):
+        replace(benchmark.make("smoke"), name=name)
+
+
+def test_one_arm_named_twice_is_refused():
+    from dataclasses import replace
+
+    from bdob_gym import benchmark, robots
+
+    suite = benchmark.make("smoke", robot="planar2")
+    by_file = str(robots.resolve("planar2").mjcf_path)
+    twice = suite.tests + tuple(replace(s, robot=by_file) for s in suite.tests)
+    with pytest.raises(ValueError, match="names one arm twice: .*planar2"):
+        replace(suite, tests=twice)

@@ -95,9 +95,21 @@ class Suite:
     `bdob_gym.benchmark.runner`)."""
 
     def __post_init__(self) -> None:
+        if (
+            not isinstance(self.name, str)
+            or not self.name
+            or len(self.name) > 100
+            or not self.name.isprintable()
+            or any(c in self.name for c in "|`<>")
+        ):
+            raise ValueError(
+                f"suite name must be 1-100 printable characters without | ` < > (it heads Markdown tables), "
+                f"got {self.name!r}"
+            )
         keys = [s.key for s in self.tests]
         if len(set(keys)) != len(keys):
             raise ValueError(f"suite {self.name!r} holds the same scenario twice")
+        _one_name_per_arm(self.name, {s.robot for s in self.tests})
         bad = {s.split for s in self.tests} - set(SPLITS)
         if bad:
             raise ValueError(f"suite {self.name!r}: unknown split(s) {sorted(bad)}; known: {SPLITS}")
@@ -130,6 +142,25 @@ class Suite:
                 for i in range(self.calibration_episodes)
             )
         return out
+
+
+def _one_name_per_arm(suite: str, specs: set[str]) -> None:
+    """Refuse a suite that names one arm twice (by its catalogue name and by its file, say): its episodes
+    would be counted twice, as two robots."""
+    from bdob_gym.robots.registry import resolve
+
+    seen: dict[Path, str] = {}
+    for spec in sorted(specs):
+        try:
+            path = Path(resolve(spec).mjcf_path).resolve()
+        except ValueError:  # a backend's robot (robosuite's tasks): named by the backend alone
+            continue
+        if path in seen:
+            raise ValueError(
+                f"suite {suite!r} names one arm twice: {seen[path]!r} and {spec!r} are both {path}; name it "
+                "once"
+            )
+        seen[path] = spec
 
 
 def stable_seed(*parts) -> int:
