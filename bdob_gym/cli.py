@@ -119,7 +119,9 @@ def _bench(args) -> None:
         real.run(REAL_SUITES[args.suite], names, args.out, progress=not args.quiet)
         print((Path(args.out) / "real.md").read_text())
         return
-    suite = benchmark.make(args.suite, robot=args.robot)
+    if not 1 <= args.workers <= 256:
+        raise ValueError(f"--workers must lie in [1, 256], got {args.workers}")
+    suite = benchmark.make(args.suite, robot=args.robot, workers=args.workers)
     if args.executor == "ray":
         executor = runner.RayExecutor(address=args.address, workers=args.workers)
     elif args.executor == "local":

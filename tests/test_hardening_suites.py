@@ -242,3 +242,12 @@ def test_one_arm_named_twice_is_refused():
     twice = suite.tests + tuple(replace(s, robot=by_file) for s in suite.tests)
     with pytest.raises(ValueError, match="names one arm twice: .*planar2"):
         replace(suite, tests=twice)
+
+
+def test_bench_workers_enter_the_memory_estimate(tmp_path, capsys):
+    """The command's --workers is the count the estimate uses: a file that fits one worker is refused at 8."""
+    from bdob_gym.cli import main
+
+    path = _write(tmp_path, robots=["keti7"], tasks=["paper_cycle"], model_errors=["paper"], duration_s=600)
+    assert main(["bench", "--suite", str(path), "--workers", "8", "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert "x 8 workers" in capsys.readouterr().err

@@ -543,23 +543,26 @@ def is_suite_file(name: str | os.PathLike[str]) -> bool:
     )
 
 
-def load(path: str | os.PathLike[str]) -> Suite:
+def load(path: str | os.PathLike[str], workers: int = 1) -> Suite:
     """The suite described by a TOML or JSON file (`bdob_gym.benchmark.suite_file`)."""
     from bdob_gym.benchmark.suite_file import load as load_file
 
-    return load_file(path)
+    return load_file(path, workers=workers)
 
 
-def make(name: str | os.PathLike[str], robot: str | os.PathLike[str] | None = None) -> Suite:
+def make(
+    name: str | os.PathLike[str], robot: str | os.PathLike[str] | None = None, *, workers: int = 1
+) -> Suite:
     """The suite called ``name`` (``quick``, ``paper``, ``standard-v1``, ``standard-v0``, ``smoke``,
     ``robosuite-v0``), or the suite file at ``name`` (.toml or .json, see `load`).
 
     ``robot``: apply the suite to this arm instead of its own robots (`for_robot`; a robot name or the
-    path of an MJCF file)."""
+    path of an MJCF file). ``workers``: the episodes that will run at once (a suite file's memory
+    estimate counts them)."""
     if is_suite_file(name):
         if robot is not None:
             raise ValueError(f"robot: the suite file {str(name)!r} names its own robots; leave robot out")
-        return load(name)
+        return load(name, workers=workers)
     if robot is not None:
         return for_robot(name, robot)
     if name not in SUITES:
