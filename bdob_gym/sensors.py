@@ -150,10 +150,27 @@ PRESETS["motor_encoder"] = replace(
     PRESETS["realistic"], encoder_counts=MOTOR_ENCODER_COUNTS, velocity="difference", velocity_noise_rad_s=0.0
 )
 
+# The torque sensors of a real Franka Panda as its 200 Hz logs show them at rest (the franka-touch logs
+# shipped in bdob_gym/data, measured by scripts/real_vs_sim.py): 0.025 N m noise and a 0.025 N m
+# quantisation step (the largest joints'), offsets lumped with the model error at twice the mean
+# |tau - G| of franka_panda (0.64 N m), velocity from the drive with 0.0007 rad/s noise, no visible encoder
+# grid. Its gain error cannot be measured at rest: realistic's 1 % is kept. With it the simulated arm's
+# BdDOB noise floor and thresholds lie within 1.3-1.5x of the real ones on every joint.
+PRESETS["franka_measured"] = SensorSpec(
+    torque_offset_nm=0.635,
+    torque_gain_error=0.01,
+    torque_noise_nm=0.025,
+    torque_resolution_nm=0.0248,
+    encoder_counts=0,
+    velocity="drive",
+    velocity_noise_rad_s=0.00069,
+)
+
 
 def preset(name: str) -> SensorSpec:
     """The named sensor preset: ``ideal``, ``realistic``, ``differenced`` (joint-encoder differencing),
-    ``motor_encoder`` (motor-side encoder differencing) or ``faulty`` (realistic plus faults)."""
+    ``motor_encoder`` (motor-side encoder differencing), ``faulty`` (realistic plus faults) or
+    ``franka_measured`` (a real Franka Panda's torque sensors, measured on its logs)."""
     if name not in PRESETS:
         raise ValueError(f"unknown sensor preset {name!r}; known: {', '.join(PRESETS)}")
     return PRESETS[name]
