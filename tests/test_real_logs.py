@@ -396,3 +396,34 @@ def test_a_collision_at_the_first_row_is_scored(tmp_path, capsys):
     assert main(["score", "--log", str(log), *common, "--thresholds", str(th), "--out", str(out)]) == 0
     rows = json.loads(out.read_text())["results"]
     assert all(r["collisions"] == 2 for r in rows)
+
+
+# -- long logs ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["rob", "bdob", "torque_threshold", "energy"])
+def test_a_long_log_is_evaluated_in_blocks_with_the_same_numbers(name, monkeypatch):
+    """Above STREAM_ROWS a log is evaluated online in blocks of nominal terms (bounded memory); the numbers
+    equal the one-batch evaluation, and no batch of terms spans more than a block."""
+    from bdob_gym import robots
+    from bdob_gym.logs import scoring
+    from bdob_gym.nominal import NominalModel
+
+    log = load(FRANKA / "a4.csv.gz", robots.resolve("panda"), cmap=column_map("franka"))
+    det = scoring.make_for_log(name, robots.resolve("panda"), log.period_s)
+    cals, _ = scoring.calibrate_logs([name], robots.resolve("panda"), [log])
+    det.stop = type(det.stop)(thresholds=cals[0].thresholds)
+    whole = det.evaluate(log.recording)
+    batches = []
+    original = NominalModel.terms_batch
+
+    def spy(self, q, dq):
+        batches.append(len(q))
+        return original(self, q, dq)
+
+    monkeypatch.setattr(NominalModel, "terms_batch", spy)
+    monkeypatch.setattr(scoring, "STREAM_ROWS", 1000)
+    monkeypatch.setattr(scoring, "BLOCK_ROWS", 700)
+    streamed = scoring.evaluate(det, log.recording)
+    assert not det.needs_terms or (batches and max(batches) <= 700)
+    assert list(streamed.fault) == list(whole.fault)
+    np.testing.assert_array_equal(streamed.alarm, whole.alarm)
+    np.testing.assert_allclose(streamed.signal, whole.signal, rtol=0, atol=1e-9)

@@ -45,6 +45,13 @@ MIN_STRETCH_S = 0.5
 """Shortest label-free stretch (s) used for calibration."""
 
 
+STREAM_ROWS = 200_000
+"""Logs longer than this (rows) are evaluated in blocks (`stream_evaluate`): the nominal terms of a whole
+log in one batch would need about 2.2 kB per row for a 7-joint arm (24 GB for 3 h at 1 kHz)."""
+BLOCK_ROWS = 50_000
+"""Rows per block of `stream_evaluate` (about 110 MB of nominal terms for a 7-joint arm)."""
+
+
 class ScoreError(ValueError):
     """A result that cannot be reported (nothing to score, or every sample in fault); the message says
     why and what to do."""
@@ -171,6 +178,53 @@ def part(rec: Recording, s: slice) -> Recording:
     )
 
 
+# -- evaluation --------------------------------------------------------------------------------------------
+def stream_evaluate(detector: Detector, rec: Recording, block_rows: int | None = None):
+    """``detector``'s outputs over ``rec`` computed online, with the nominal terms of one block of rows at
+    a time (memory bounded by the block, whatever the log's length); equal to `Detector.evaluate` (online
+    equals offline within 1e-9, `bdob_gym.detectors.base`)."""
+    from bdob_gym.detectors.base import OfflineResult
+
+    block_rows = BLOCK_ROWS if block_rows is None else block_rows
+    T = len(rec)
+    signal = np.full((T, detector.channels), np.nan)
+    level = np.zeros(T, dtype=np.int8)
+    fault = np.full(T, "", dtype=object)
+    cmd = rec.tau_cmd
+    for a in range(0, T, block_rows):
+        b = min(T, a + block_rows)
+        terms = detector.nominal.terms_batch(rec.q[a:b], rec.dq[a:b]) if detector.needs_terms else None
+        for k in range(a, b):
+            at = None if terms is None else terms.at(k - a, rec.q[k], rec.dq[k])
+            if k == 0:
+                out = detector.reset(rec.t[0], rec.q[0], rec.dq[0], rec.tau[0], terms=at)
+            else:
+                out = detector.update(
+                    rec.t[k], rec.q[k], rec.dq[k], rec.tau[k], None if cmd is None else cmd[k], terms=at
+                )
+            signal[k], level[k], fault[k] = out.signal, out.level, out.fault or ""
+    return OfflineResult(
+        signal=signal, threshold=detector.thresholds, level=level, alarm=level == 2, fault=fault
+    )
+
+
+def evaluate(detector: Detector, rec: Recording):
+    """`Detector.evaluate`, or `stream_evaluate` for a log longer than `STREAM_ROWS`."""
+    return stream_evaluate(detector, rec) if len(rec) > STREAM_ROWS else detector.evaluate(rec)
+
+
+def peak_signal(detector: Detector, recs: Sequence[Recording]) -> np.ndarray:
+    """max |y_i| per channel over the valid samples of ``recs`` (`bdob_gym.detectors.calibration`'s rule:
+    samples in fault are left out)."""
+    peak = np.zeros(detector.channels)
+    for rec in recs:
+        result = evaluate(detector, rec)
+        valid = result.fault == ""
+        if np.any(valid):
+            peak = np.maximum(peak, np.max(np.abs(result.signal[valid]), axis=0))
+    return peak
+
+
 # -- calibration -------------------------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
 class Calibrated:
@@ -197,8 +251,6 @@ def calibrate_logs(
 ) -> tuple[list[Calibrated], dict]:
     """Calibrate every detector of ``specs`` (and ``vendor_estimate`` where named) on the collision-free
     stretches of ``logs``; returns the calibrations and a summary of the data (time, stretches, rows)."""
-    from bdob_gym.detectors import calibration
-
     params = params or {}
     parts = [(log, s) for log in logs for s in stretches(log, guard_s, min_s)]
     if not parts:
@@ -239,7 +291,7 @@ def calibrate_logs(
             dets[id(log)] = det
             recs = [part(log.recording, s) for lg, s in parts if lg is log]
             if recs:
-                p = calibration.peak_signal(det, recs)
+                p = peak_signal(det, recs)
                 peak = p if peak is None else np.maximum(peak, p)
         if not np.any(peak > 0):
             raise ScoreError(
@@ -283,7 +335,7 @@ def score(
             raise ScoreError(f"{log.path}: vendor_estimate needs the vendor's estimate (tau_ext columns)")
         result = detector.evaluate(log.tau_vendor)
     else:
-        result = detector.evaluate(rec)
+        result = evaluate(detector, rec)
     fault = result.fault != ""
     m = matching.match(rec.t, result.alarm, fault, contacts, tolerance_s=tolerance_s)
     n = len(m.detected)
@@ -329,7 +381,7 @@ def summarise_faults(detector: Detector | VendorEstimate, log: Log) -> list[tupl
     result = (
         detector.evaluate(log.tau_vendor)
         if isinstance(detector, VendorEstimate)
-        else detector.evaluate(log.recording)
+        else evaluate(detector, log.recording)
     )
     reasons, counts = np.unique(result.fault[result.fault != ""].astype(str), return_counts=True)
     order = np.argsort(-counts)
