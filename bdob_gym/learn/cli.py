@@ -51,7 +51,7 @@ def add_parsers(sub: argparse._SubParsersAction, **parser_kwargs) -> None:
     fit.add_argument("--data", required=True, action="append", help="dataset folder (repeatable)")
     fit.add_argument("--val", action="append", default=[], help="validation dataset folder (repeatable)")
     fit.add_argument("--out", required=True, help="model file to write (.npz)")
-    fit.add_argument("--steps", type=int, help="optimiser steps (none: the detector's, 4000)")
+    fit.add_argument("--steps", type=int, help="optimiser steps, >= 1 (none: the detector's, 4000)")
     fit.add_argument("--seed", type=int, default=0, help="seeds the data draws and the initial weights")
     fit.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -85,6 +85,8 @@ def run(args: argparse.Namespace, argv: list[str] | None = None) -> None:
         from bdob_gym.learn import train
 
         kwargs = {"val": args.val, "seed": args.seed, "progress": not args.quiet}
+        if args.steps is not None and args.steps < 1:
+            raise ValueError(f"--steps must be >= 1, got {args.steps} (0 would save an untrained model)")
         if args.steps is not None:
             kwargs["steps"] = args.steps
         started, cpu = time.perf_counter(), time.process_time()

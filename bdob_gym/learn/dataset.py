@@ -32,7 +32,10 @@ the command. Per sample (rows; (T, n) arrays per joint, SI units):
   ``contact_limit`` (N), ``contact_collision``, ``contact_observable`` (bool);
 - ``meta``: JSON (scenario, robot, joint names, counts).
 
-`read_shard` gives the arrays, `to_frame` a pandas DataFrame (one column per joint: ``q_0`` ...).
+`read_shard` gives the arrays, `to_frame` a pandas DataFrame (one column per joint: ``q_0`` ...). Reading
+a dataset as input (`bdob_gym.learn.shards`: `read_card`, `listed_shards`, `read_shard`, `check_meta`,
+`check_content`) takes only the shards its card lists, of its split, and checks each before it is used;
+a damaged one is one line naming it.
 """
 
 from __future__ import annotations
@@ -49,10 +52,39 @@ import numpy as np
 from bdob_gym.benchmark import suites as suites_module
 from bdob_gym.benchmark.suites import Scenario, stable_seed
 from bdob_gym.learn import HELDOUT_ROBOTS, SPLITS
+from bdob_gym.learn.shards import (  # reading a dataset as input, checked: part of this module's face
+    FORMAT,
+    FORMAT_VERSION,
+    ShardError,
+    check_content,
+    check_meta,
+    listed_shards,
+    read_card,
+    read_shard,
+    shard_meta,
+)
+
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "LABELS",
+    "ShardError",
+    "SplitSpec",
+    "check_content",
+    "check_disjoint",
+    "check_meta",
+    "listed_shards",
+    "read_card",
+    "read_shard",
+    "record_shard",
+    "scenarios",
+    "shard_meta",
+    "shard_paths",
+    "to_frame",
+    "write",
+]
 
 LABELS = {0: "none", 1: "collision", 2: "intended contact"}
-FORMAT = "bdob-gym learn dataset"
-FORMAT_VERSION = 1
 SEED_TAG = "bdob-gym learn"
 
 
@@ -280,20 +312,6 @@ def record_shard(scenario: Scenario, path: Path | str) -> dict:
     return meta
 
 
-def read_shard(path: Path | str) -> dict[str, np.ndarray]:
-    """All arrays of a shard (``meta`` parsed into a dict)."""
-    with np.load(path, allow_pickle=False) as data:
-        out = {name: data[name] for name in data.files}
-    out["meta"] = json.loads(str(out["meta"]))
-    return out
-
-
-def shard_meta(path: Path | str) -> dict:
-    """Only the ``meta`` of a shard."""
-    with np.load(path, allow_pickle=False) as data:
-        return json.loads(str(data["meta"]))
-
-
 def to_frame(shard: dict[str, np.ndarray] | Path | str):
     """The per-sample columns of a shard as a pandas DataFrame (``name_i`` per joint; pandas needed)."""
     import pandas as pd
@@ -318,15 +336,9 @@ def to_frame(shard: dict[str, np.ndarray] | Path | str):
 
 
 def shard_paths(folder: Path | str) -> list[Path]:
-    """The finished shards of a dataset folder, in plan order."""
+    """The shard files of a dataset folder, in plan order (what lies there; training reads only those the
+    card lists, `listed_shards`)."""
     return sorted((Path(folder) / "shards").glob("[0-9]*.npz"))
-
-
-def read_card(folder: Path | str) -> dict:
-    path = Path(folder) / "card.json"
-    if not path.is_file():
-        raise ValueError(f"{folder} holds no dataset card (card.json): write one with bdob-gym dataset")
-    return json.loads(path.read_text())
 
 
 # -- the dataset -------------------------------------------------------------------------------------------

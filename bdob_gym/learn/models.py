@@ -26,6 +26,7 @@ History before a segment's first sample is that sample repeated (the steady stat
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import math
@@ -37,12 +38,52 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from bdob_gym.learn import KINDS
+from bdob_gym.learn import KINDS, npzfile
 from bdob_gym.learn.features import N_FEATURES
 
 FORMAT = "bdob-gym learned model"
 FORMAT_VERSION = 1
 WEIGHTS_DIR = Path(__file__).parent / "weights"
+
+
+MAX_HISTORY = 65_536
+"""The longest model window accepted, samples (65 s at 1 kHz; the shipped models use 31): the online
+forward passes keep a ring buffer of this many samples per layer and joint."""
+MAX_MODEL_BYTES = 64 * 2**20
+"""The largest model a model file may hold, bytes of float64 weights (the shipped ones hold 8 and 80 kB)."""
+MAX_HEADER_BYTES = 4 * 2**20
+"""The longest JSON header of a model file accepted, bytes (it holds the training history and cards)."""
+
+
+def _positive_int(config, name: str) -> None:
+    value = getattr(config, name)
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    object.__setattr__(config, name, int(value))
+
+
+def _int_tuple(config, name: str, low: int, high: int | None = None) -> None:
+    """``config.name`` as a non-empty tuple of integers in [low, high] (a list, as JSON gives it, too)."""
+    value = getattr(config, name)
+    items = tuple(value) if isinstance(value, (tuple, list)) else ()
+    integers = all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in items)
+    if not items or not integers or not all(low <= v and (high is None or v <= high) for v in items):
+        bound = f"in [{low}, {high}]" if high is not None else f">= {low}"
+        raise ValueError(f"{name} must be a non-empty list of integers {bound}, got {value!r}")
+    object.__setattr__(config, name, tuple(int(v) for v in items))
+
+
+def _bounded_history(config) -> None:
+    if config.history > MAX_HISTORY:
+        raise ValueError(f"the model window is {config.history} samples, more than {MAX_HISTORY}")
+
+
+def _positive_finite(value, name: str, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a finite number > 0 {unit}, got {value!r}")
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0 {unit}, got {value!r}")
+    return float(value)
 
 
 @dataclass(frozen=True)
@@ -53,6 +94,12 @@ class CnnConfig:
     channels: int = 16
     kernel: int = 3
     dilations: tuple[int, ...] = (1, 2, 4, 8)
+
+    def __post_init__(self) -> None:
+        _positive_int(self, "channels")
+        _positive_int(self, "kernel")
+        _int_tuple(self, "dilations", low=1)
+        _bounded_history(self)
 
     @property
     def history(self) -> int:
@@ -70,6 +117,14 @@ class AeConfig:
     stride: int = 2
     hidden: int = 32
     code: int = 8
+
+    def __post_init__(self) -> None:
+        _int_tuple(self, "inputs", low=0, high=N_FEATURES - 1)
+        if len(set(self.inputs)) != len(self.inputs):
+            raise ValueError(f"inputs must name each feature once, got {self.inputs}")
+        for name in ("window", "stride", "hidden", "code"):
+            _positive_int(self, name)
+        _bounded_history(self)
 
     @property
     def history(self) -> int:
@@ -98,6 +153,14 @@ class Model:
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"model kind must be one of {KINDS}, got {self.kind!r}")
+        config_type = CnnConfig if self.kind == "learned_cnn" else AeConfig
+        if not isinstance(self.config, config_type):
+            raise ValueError(f"a {self.kind} model needs a {config_type.__name__}, got {self.config!r}")
+        # a dt of 0 or NaN would make the warm-up (history x dt) zero or NaN: no warm-up at all
+        object.__setattr__(self, "dt", _positive_finite(self.dt, "dt", "s"))
+        object.__setattr__(self, "rob_gain", _positive_finite(self.rob_gain, "rob_gain", "1/s"))
+        if not isinstance(self.meta, dict):
+            raise ValueError(f"meta must be a dict, got {type(self.meta).__name__}")
         expected = _shapes(self.kind, self.config)
         for name, shape in expected.items():
             array = self.arrays.get(name)
@@ -196,29 +259,90 @@ def load(path: Path | str) -> Model:
 @lru_cache(maxsize=16)
 def _load(path: str, mtime_ns: int, size: int) -> Model:
     try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {name: data[name] for name in data.files}
-        header = json.loads(str(arrays.pop("header")))
-    except Exception as exc:  # a file that is not a model file, whatever is wrong with it
-        raise ValueError(
-            f"{path} is not a learned-detector model file ({type(exc).__name__}: {exc})"
-        ) from None
-    if header.get("format") != FORMAT or header.get("version") != FORMAT_VERSION:
-        raise ValueError(f"{path} is not a version-{FORMAT_VERSION} learned-detector model file")
-    kind = header.get("kind")
-    config_type = CnnConfig if kind == "learned_cnn" else AeConfig
-    config = {k: tuple(v) if isinstance(v, list) else v for k, v in header["config"].items()}
+        npz = npzfile.Npz(path)
+    except npzfile.NpzError as exc:
+        reason = str(exc).removeprefix(f"{path}: ")
+        raise npzfile.NpzError(f"{path} is not a learned-detector model file ({reason})") from None
+    with npz:
+        if "header" not in npz.names:
+            raise npzfile.NpzError(f"{path} is not a learned-detector model file (it holds no header array)")
+        kind, config, rob_gain, dt, meta = _read_header(npz, path)
+        expected = {"mean": (N_FEATURES,), "std": (N_FEATURES,), **_shapes(kind, config)}
+        total = sum(8 * math.prod(shape) for shape in expected.values())
+        if total > MAX_MODEL_BYTES:
+            raise npzfile.NpzError(
+                f"{path}: model header key 'config' describes {total} bytes of weights, more than "
+                f"{MAX_MODEL_BYTES}"
+            )
+        for name in npz.names:
+            if name != "header" and name not in expected:
+                raise npzfile.NpzError(f"{path}: array {name!r} is not part of a {kind} model")
+        arrays = {}
+        for name, shape in expected.items():  # every header is checked before any data is read
+            header = npz.header(name)
+            if header.shape != shape or header.dtype.kind != "f":
+                raise npzfile.NpzError(
+                    f"{path}: array {name!r} has {header.describe()}, expected shape {shape} float64"
+                )
+        for name, shape in expected.items():
+            arrays[name] = npz.read(name, max_bytes=8 * math.prod(shape)).astype(np.float64)
     mean, std = arrays.pop("mean"), arrays.pop("std")
-    return Model(
-        kind=kind,
-        config=config_type(**config),
-        mean=mean,
-        std=std,
-        arrays=arrays,
-        rob_gain=float(header["rob_gain"]),
-        dt=float(header["dt"]),
-        meta=header.get("meta", {}),
-    )
+    try:
+        return Model(kind, config, mean, std, arrays, rob_gain=rob_gain, dt=dt, meta=meta)
+    except ValueError as exc:
+        raise npzfile.NpzError(f"{path}: {exc}") from None
+
+
+def _read_header(npz: npzfile.Npz, path: str) -> tuple[str, CnnConfig | AeConfig, float, float, dict]:
+    """The header of a model file, every key checked (one line naming the file and the key)."""
+    stated = npz.header("header")
+    if stated.shape != () or stated.dtype.kind != "U":
+        raise npzfile.NpzError(f"{path}: the 'header' array is not one string (it has {stated.describe()})")
+    text = str(npz.read("header", max_bytes=MAX_HEADER_BYTES))
+    try:
+        header = json.loads(text)
+    except ValueError as exc:
+        raise npzfile.NpzError(f"{path}: the 'header' is not JSON ({exc})") from None
+    if not isinstance(header, dict):
+        raise npzfile.NpzError(f"{path}: the 'header' must be a JSON object, got {type(header).__name__}")
+    if header.get("format") != FORMAT or header.get("version") != FORMAT_VERSION:
+        raise npzfile.NpzError(
+            f"{path} is not a version-{FORMAT_VERSION} learned-detector model file (header keys 'format' "
+            f"{header.get('format')!r}, 'version' {header.get('version')!r})"
+        )
+
+    def bad(key: str, text: str) -> npzfile.NpzError:
+        return npzfile.NpzError(f"{path}: model header key {key!r} {text}")
+
+    for key in ("kind", "config", "rob_gain", "dt"):
+        if key not in header:
+            raise bad(key, "is missing")
+    kind = header["kind"]
+    if kind not in KINDS:
+        raise bad("kind", f"must be one of {KINDS}, got {kind!r}")
+    config_type = CnnConfig if kind == "learned_cnn" else AeConfig
+    fields = {f.name for f in dataclasses.fields(config_type)}
+    config = header["config"]
+    if not isinstance(config, dict):
+        raise bad("config", f"must be an object of {sorted(fields)}, got {type(config).__name__}")
+    unknown, missing = sorted(set(config) - fields), sorted(fields - set(config))
+    if unknown or missing:
+        what = f"has the unknown field {unknown[0]!r}" if unknown else f"lacks the field {missing[0]!r}"
+        raise bad("config", f"{what} (a {kind} model has {', '.join(sorted(fields))})")
+    try:
+        config = config_type(**config)
+    except ValueError as exc:
+        raise bad("config", f"is invalid: {exc}") from None
+    numbers = {}
+    for key, unit in (("rob_gain", "1/s"), ("dt", "s")):
+        try:
+            numbers[key] = _positive_finite(header[key], key, unit)
+        except ValueError:
+            raise bad(key, f"must be a finite number > 0 {unit}, got {header[key]!r}") from None
+    meta = header.get("meta", {})
+    if not isinstance(meta, dict):
+        raise bad("meta", f"must be an object, got {type(meta).__name__}")
+    return kind, config, numbers["rob_gain"], numbers["dt"], meta
 
 
 # -- offline forward passes (numpy, float64) ----------------------------------------------------------------

@@ -78,23 +78,40 @@ def _weights(data: dict, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def load_series(
-    folders: Sequence[Path | str], *, labelled: bool = True, collision_free_only: bool = False
+    folders: Sequence[Path | str],
+    *,
+    labelled: bool = True,
+    collision_free_only: bool = False,
+    split: str | None = None,
 ) -> list[Series]:
-    """The valid stretches of every shard of ``folders`` with their raw features; ``collision_free_only``:
-    only episodes recorded with contacts off, and no label read."""
+    """The valid stretches of the shards the cards of ``folders`` list, with their raw features;
+    ``collision_free_only``: only episodes recorded with contacts off, and no label read; ``split``: the
+    split every folder must be (None: any).
+
+    Each folder must hold a dataset card; a shard it does not list is not read (`dataset.listed_shards`);
+    each listed shard must be the card's episode (`dataset.check_meta`), readable with the arrays and
+    shapes expected (`dataset.read_shard`) and finite where it is used (`dataset.check_content`), all
+    before a training step: a refusal is one line naming the shard."""
     from bdob_gym.robots import catalogue
 
     out = []
     for folder in folders:
-        paths = dataset.shard_paths(folder)
-        if not paths:
-            raise ValueError(f"{folder} holds no dataset shards (write them with bdob-gym dataset)")
-        for path in paths:
-            if collision_free_only and dataset.shard_meta(path)["scenario"]["contacts"] != "off":
+        card = dataset.read_card(folder)
+        paths = dataset.listed_shards(folder, split=split, card=card)
+        for index, path in enumerate(paths):
+            meta = dataset.shard_meta(path)
+            dataset.check_meta(meta, path, card, index)
+            if collision_free_only and meta["scenario"]["contacts"] != "off":
                 continue  # not even read
             data = dataset.read_shard(path)
+            dataset.check_content(data, path, labelled=labelled and not collision_free_only)
             meta = data["meta"]
-            robot = catalogue.make(meta["robot"])
+            try:
+                robot = catalogue.make(meta["robot"])
+            except ValueError as exc:
+                raise dataset.ShardError(f"{path}: its robot is unknown here ({exc})") from None
+            if robot.dof != meta["dof"]:
+                raise dataset.ShardError(f"{path}: {meta['dof']} joints, but {robot.name} has {robot.dof}")
             inv_torque, inv_speed = features.scales(robot.tau_max, robot.dq_max)
             t, r = data["t"], data["residual"]
             tau_cmd = data["tau_cmd"] if np.any(np.isfinite(data["tau_cmd"])) else None  # NaN: not logged
@@ -146,13 +163,59 @@ def _setup_torch(seed: int):
 def _cards(folders: Sequence[Path | str]) -> list[dict]:
     out = []
     for folder in folders:
-        try:
-            card = dataset.read_card(folder)
-        except ValueError:
-            out.append({"folder": str(folder)})
-            continue
+        card = dataset.read_card(folder)
         out.append({k: card[k] for k in ("suite", "suite_version", "split", "robots", "counts") if k in card})
     return out
+
+
+def check_run(steps: int, batch: int, lr: float, eval_every: int, chunk: int | None = None) -> None:
+    """Refuse training options out of range, before anything is read or trained (``steps`` 0 would save
+    an untrained model)."""
+    counts = {"steps": steps, "batch": batch, "eval_every": eval_every}
+    if chunk is not None:
+        counts["chunk"] = chunk
+    for name, value in counts.items():
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    if isinstance(lr, bool) or not isinstance(lr, (int, float)) or not (math.isfinite(lr) and lr > 0):
+        raise ValueError(f"lr must be a finite number > 0, got {lr!r}")
+
+
+def check_datasets(data: Sequence[Path | str], val: Sequence[Path | str]) -> None:
+    """Refuse training datasets that are not train splits, validation datasets that are not val splits,
+    a folder given twice, and training and validation datasets that share an episode or a physical robot
+    (each folder's card is read and checked here; its shards when they are loaded)."""
+    if not data:
+        raise ValueError("no training dataset given (--data)")
+    seen: set[Path] = set()
+    for folder in [*data, *val]:
+        key = Path(folder).resolve()
+        if key in seen:
+            raise ValueError(
+                f"dataset folder {folder} is given twice (--data and --val together): its episodes would "
+                "count twice, or be validated on while trained on"
+            )
+        seen.add(key)
+    seeds: dict[str, tuple[set, set]] = {}
+    for role, folders, split in (("training", data, "train"), ("validation", val, "val")):
+        episodes, plants = set(), set()
+        for folder in folders:
+            card = dataset.read_card(folder)
+            if card["split"] != split:
+                raise ValueError(
+                    f"{folder} is a {card['split']} dataset (card.json), not a {split} one: {role} data must "
+                    f"be a {split} split (bdob-gym dataset --split {split})"
+                )
+            episodes |= set(card["episode_seeds"])
+            plants |= {p for p in card.get("plant_seeds", []) if isinstance(p, int)}
+        seeds[role] = (episodes, plants)
+    shared_episodes = seeds["training"][0] & seeds["validation"][0]
+    shared_plants = seeds["training"][1] & seeds["validation"][1]
+    if shared_episodes or shared_plants:
+        raise ValueError(
+            f"the training and validation datasets share {len(shared_episodes)} episode seed(s) and "
+            f"{len(shared_plants)} physical robot(s) (plant seeds): validation data would be trained on"
+        )
 
 
 # -- learned_cnn ------------------------------------------------------------------------------------------
@@ -253,14 +316,17 @@ def fit_cnn(
     """Train learned_cnn (``config``: the architecture, default `CnnConfig`) on the datasets ``data``
     (validated on ``val``) and write it to ``out``."""
     config = CnnConfig() if config is None else config
+    check_run(steps, batch, lr, eval_every, chunk)
+    check_datasets(data, val)
     torch = _setup_torch(seed)
     from tqdm import tqdm
 
-    train_series = load_series(data)
+    train_series = load_series(data, split="train")
+    val_series = load_series(val, split="val") if val else None  # every shard checked before training
     mean, std = standardisation(train_series)
     chunks = _Chunks(train_series, mean, std, config.history, chunk, batch)
     pos_weight = chunks.positive_weight()
-    val_chunks = _Chunks(load_series(val), mean, std, config.history, chunk, batch) if val else None
+    val_chunks = _Chunks(val_series, mean, std, config.history, chunk, batch) if val else None
     # the validation batches: drawn once, from the validation set or else from the training set
     val_rng = np.random.default_rng(seed + 1)
     val_batches = [(val_chunks or chunks).draw(val_rng) for _ in range(16 if val_chunks else 4)]
@@ -359,17 +425,16 @@ def fit_ae(
     """Train learned_ae on the collision-free episodes of ``data`` (validated on those of ``val``) and
     write it to ``out`` (``config``: the architecture, default `AeConfig`)."""
     config = AeConfig() if config is None else config
+    check_run(steps, batch, lr, eval_every)
+    check_datasets(data, val)
     torch = _setup_torch(seed)
     from tqdm import tqdm
 
-    train_series = load_series(data, labelled=False, collision_free_only=True)
+    train_series = load_series(data, labelled=False, collision_free_only=True, split="train")
+    val_series = load_series(val, labelled=False, collision_free_only=True, split="val") if val else None
     mean, std = standardisation(train_series)
     windows = _Windows(train_series, mean, std, config)
-    source = (
-        _Windows(load_series(val, labelled=False, collision_free_only=True), mean, std, config)
-        if val
-        else windows
-    )
+    source = _Windows(val_series, mean, std, config) if val else windows
     val_rng = np.random.default_rng(seed + 1)
     val_batches = [torch.from_numpy(source.draw(val_rng, 1024)) for _ in range(4)]
     rng = np.random.default_rng(seed)

@@ -8,7 +8,9 @@ aggregates them: shares are pooled over all collisions of all episodes (not aver
 
 from __future__ import annotations
 
+import logging
 import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +18,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
+log = logging.getLogger(__name__)
 Policy = Callable[[np.ndarray], np.ndarray]
 
 
@@ -215,6 +218,19 @@ class SavedPolicy:
             env.close()
 
 
+def written_by_train(model_path: Path | str) -> bool:
+    """Whether ``model_path`` lies where `bdob_gym.rl.train.train` writes its models: ``model.zip`` or
+    ``best_model.zip`` beside the ``config.json`` it writes into a run folder, or
+    ``checkpoints/model_<steps>_steps.zip`` below one. This is where a file lies, not who wrote it: a
+    whole run folder from someone else passes too."""
+    path = Path(model_path)
+    if path.name in ("model.zip", "best_model.zip"):
+        return (path.parent / "config.json").is_file()
+    if re.fullmatch(r"model_[0-9]+_steps\.zip", path.name) and path.parent.name == "checkpoints":
+        return (path.parent.parent / "config.json").is_file()
+    return False
+
+
 def load_saved(
     model_path: Path | str,
     *,
@@ -237,6 +253,12 @@ def load_saved(
     from bdob_gym.rl.train import calibration_for, load, resolve_model, thresholds_of
 
     model_path = resolve_model(model_path)
+    if not written_by_train(model_path):
+        log.warning(
+            "%s is not a model that bdob-gym train wrote into its run folder; loading it runs the pickled "
+            "code an SB3 zip holds: load only a file you trust",
+            model_path,
+        )
     model, config, folder = load(model_path)  # before any progress line: a bad file fails in one line
     torch.set_num_threads(config.torch_threads)
     kwargs = {**config.env_kwargs, **(env_kwargs or {})}

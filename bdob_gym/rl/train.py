@@ -24,6 +24,7 @@ import logging
 import math
 import os
 import shutil
+import zipfile
 from dataclasses import asdict, dataclass, field, fields
 from functools import partial
 from pathlib import Path
@@ -477,7 +478,13 @@ def load(model_path: Path | str):
             break
     else:
         raise FileNotFoundError(f"no config.json beside {model_path} or in its parent folder")
-    model = algorithm_class(config.algo).load(model_path, device="cpu")
+    try:
+        model = algorithm_class(config.algo).load(model_path, device="cpu")
+    except (AssertionError, KeyError, ValueError, EOFError, OSError, RuntimeError, zipfile.BadZipFile) as exc:
+        # SB3's loader: "No data found in the saved file" (an empty zip), broken JSON, damaged tensors
+        raise ValueError(
+            f"{model_path}: not a readable {config.algo} model ({type(exc).__name__}: {exc})"
+        ) from None
     return model, config, folder
 
 
