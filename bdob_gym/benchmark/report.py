@@ -254,6 +254,66 @@ def _cell(row: dict, name: str) -> str:
     return _fmt(value) + (f" {_fmt(ci)}" if ci is not None and ci != [None, None] else "")
 
 
+def _budget_cell(row: dict, name: str, tag: str) -> str:
+    """A figure at a false-alarm budget, or what the budget needs where the free time cannot resolve it."""
+    if row.get(f"resolvable_{tag}", True):
+        return _cell(row, f"{name}_{tag}")
+    return f"needs {_fmt(row.get(f'needs_hours_{tag}'))} h"
+
+
+def _false_alarm_cell(row: dict, tag: str) -> str:
+    """False alarms per hour at a budget with their exact Poisson (Garwood) interval, and the count."""
+    if not row.get(f"resolvable_{tag}", True):
+        return f"needs {_fmt(row.get(f'needs_hours_{tag}'))} h"
+    garwood = row.get(f"false_alarms_per_hour_at_{tag}_garwood")
+    if garwood is None:
+        return _cell(row, f"false_alarms_per_hour_at_{tag}")
+    count = row.get(f"false_alarms_at_{tag}")
+    return f"{_fmt(row.get(f'false_alarms_per_hour_at_{tag}'))} {_fmt(garwood)} ({count})"
+
+
+def _harm_cell(row: dict) -> str:
+    """The safety score, withheld below `scoring.MIN_HARM_COLLISIONS` quasi-static collisions."""
+    n = row.get("quasi_static_collisions")
+    if n is not None and n < scoring.MIN_HARM_COLLISIONS:
+        return f"n = {n} (withheld)"
+    return _cell(row, "safety_score")
+
+
+def _sample_notes(rows: list[dict]) -> list[str]:
+    """One line per thing the sample cannot support (the columns it withholds say so too)."""
+    if not rows:
+        return []
+    r = rows[0]
+    test_h, val_h = r.get("free_hours_test") or 0.0, r.get("free_hours_val") or 0.0
+    notes = [
+        f"Collision-free time: {test_h:.3g} h on test, {val_h:.3g} h on validation; 0 false alarms in T "
+        "hours bound the rate below 3.0/T per hour (95 %), so a budget B needs 3.0/B hours on both splits. "
+        "False alarms per hour: exact Poisson (Garwood) 95 % interval and (the count)."
+    ]
+    withheld = [tag for tag in ("1fah", "10fah") if not r.get(f"resolvable_{tag}", True)]
+    if withheld:
+        notes.append(
+            "Not resolvable here: "
+            + ", ".join(
+                f"{t.replace('fah', '')}/h (needs {_fmt(r.get(f'needs_hours_{t}'))} h)" for t in withheld
+            )
+            + "; detection at the calibrated thresholds is in the version 0 table below."
+        )
+    if any(not x.get(f"budget_met_{t}", True) for x in rows for t in ("1fah", "10fah")):
+        notes.append(
+            "(not met): no threshold scale on the grid (up to 8x the calibrated thresholds) kept the "
+            "validation false alarms within the budget; the figures are then those at 8x."
+        )
+    small = [x for x in rows if (x.get("quasi_static_collisions") or 0) < scoring.MIN_HARM_COLLISIONS]
+    if small:
+        notes.append(
+            f"Safety scores rest on fewer than {scoring.MIN_HARM_COLLISIONS} quasi-static collisions here "
+            "and are withheld."
+        )
+    return notes
+
+
 def _table_lines(header: list[str], body: list[list[str]]) -> list[str]:
     return [
         "| " + " | ".join(header) + " |",
@@ -309,21 +369,22 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
             [
                 f"{r['rank']}{mark}",
                 r["detector"] + ("" if r.get("calibrated", True) else " (fixed thresholds)"),
-                _cell(r, "detection_rate_at_1fah"),
-                _cell(r, "detection_rate_at_10fah"),
+                _budget_cell(r, "detection_rate_at", "1fah"),
+                _budget_cell(r, "detection_rate_at", "10fah"),
                 ""
                 if r.get("difference_to_above_ci") == [None, None]
                 else _fmt(r.get("difference_to_above_ci")),
-                _cell(r, "delay_ms_median_at_10fah"),
-                _cell(r, "false_alarms_per_hour_at_10fah"),
+                _budget_cell(r, "delay_ms_median_at", "10fah"),
+                _false_alarm_cell(r, "10fah"),
                 _fmt(r.get("pauc_10fah")),
-                _cell(r, "safety_score"),
+                _harm_cell(r),
                 f"{_fmt(r.get('scale_1fah'))}{'' if r.get('budget_met_1fah', True) else ' (not met)'}, "
                 f"{_fmt(r.get('scale_10fah'))}{'' if r.get('budget_met_10fah', True) else ' (not met)'}",
                 _fmt(r.get("us_per_step")),
             ]
         )
     lines += _table_lines(header, body)
+    lines += ["", *_sample_notes(rows)]
     if v1 is not None and v1.get("by_sensors"):
         lines += [
             "",
@@ -507,7 +568,7 @@ def write(out: Path | str, plots: bool = True) -> list[dict]:
     if not any(row.get("split", "test") == "test" for row in rows):
         raise ValueError(
             f"{out / 'episodes.jsonl'} holds validation episodes only: a leaderboard scores test episodes "
-            "(give the suite scenarios with split = \"test\")"
+            '(give the suite scenarios with split = "test")'
         )
     table = leaderboard(rows)
     suites = sorted({row["suite"] for row in table})
@@ -570,12 +631,21 @@ def compact(table: list[dict]) -> str:
     if not table:
         return "no detector has a scored test episode: nothing to rank"
     v1 = any("detection_rate_at_10fah" in r for r in table)
-    columns = COMPACT_V1 if v1 else COMPACT_V0
+    resolvable = v1 and all(r.get("resolvable_10fah", True) for r in table)
+    columns = COMPACT_V1 if resolvable else COMPACT_V0
     body = []
     for r in table:
         cells = [_fmt(r.get(key)) for _, key in columns]
-        if v1:  # the ranking column with its interval
+        if resolvable:  # the ranking column with its interval, the rest as the sample supports them
             cells[2] = _cell(r, "detection_rate_at_10fah")
+            cells[3] = _budget_cell(r, "detection_rate_at", "1fah")
+            cells[5] = _false_alarm_cell(r, "10fah")
+            cells[6] = _harm_cell(r)
+        else:
+            cells = [
+                _cell(r, key) if key == "detection_rate" else c
+                for (_, key), c in zip(columns, cells, strict=True)
+            ]
         if v1 and r.get("tied_with_above"):
             cells[0] += "="
         body.append(cells)
@@ -583,9 +653,17 @@ def compact(table: list[dict]) -> str:
     lines = ["  ".join(h.ljust(w) for (h, _), w in zip(columns, widths, strict=True)).rstrip()]
     lines.append("  ".join("-" * w for w in widths))
     lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip() for row in body]
-    if v1:
+    if resolvable:
         lines += [
             "detection: rate on observable collisions at 10 (and 1) false alarms per hour [95 % interval];",
-            "delay and false alarms/h: on the test robots at 10/h; =: tied with the row above",
+            "delay and false alarms/h [Garwood 95 %] (count): on the test robots at 10/h;",
+            "=: tied with the row above",
+        ]
+    elif v1:
+        hours = table[0].get("free_hours_test") or 0.0
+        lines += [
+            f"{hours * 3600:.0f} s collision-free on test: false-alarm budgets not resolvable (10/h needs "
+            f"{_fmt(table[0].get('needs_hours_10fah'))} h); detection at calibrated thresholds shown, ranked "
+            "as in the full table"
         ]
     return "\n".join(lines)

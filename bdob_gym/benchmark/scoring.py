@@ -35,6 +35,13 @@ import numpy as np
 from bdob_gym.benchmark import stats
 
 BUDGETS = (1.0, 10.0)
+ZERO_EVENT_BOUND = -math.log(0.05)
+"""-ln(0.05): zero false alarms in T hours bound the rate below 3.0 / T per hour (one-sided 95 %,
+`bdob_gym.benchmark.stats.rate_upper_bound`). A budget B is resolvable where both the validation split,
+which chooses its scale, and the test split, which reports it, hold at least 3.0 / B hours of
+collision-free motion; otherwise its column is withheld and says how many hours it needs."""
+MIN_HARM_COLLISIONS = 10
+"""Fewest quasi-static collisions on which a safety score is shown; below it the figure is withheld."""
 PAUC_MAX_PER_HOUR = 10.0
 TAU_RATIO_BINS = (0.0, 0.5, 1.0, 2.0, 5.0, math.inf)
 """Bins of the true peak external torque relative to the detector's threshold at the operating point."""
@@ -132,6 +139,14 @@ def operating_points(data: SuiteData, detector: str) -> dict:
         out[f"val_false_alarms_per_hour_{tag}"] = val_fa[i] / val_hours
         out[f"detection_rate_at_{tag}"] = _point(_safe(n_det.sum(), n_obs.sum()), rate)
         out[f"false_alarms_per_hour_at_{tag}"] = _point(_safe(fa.sum(), hours.sum()), fa_rate)
+        events, test_hours = round(float(fa.sum())), float(hours.sum())
+        out[f"false_alarms_at_{tag}"] = events
+        out[f"false_alarms_per_hour_at_{tag}_garwood"] = (
+            list(stats.garwood(events, test_hours)) if test_hours > 0 else [None, None]
+        )
+        needed = ZERO_EVENT_BOUND / budget
+        out[f"needs_hours_{tag}"] = needed
+        out[f"resolvable_{tag}"] = bool(test_hours >= needed and val_hours >= needed)
         out[f"delay_ms_median_at_{tag}"] = _point(
             float(np.median(delays)) if len(delays) else math.nan, delay
         )

@@ -1,0 +1,58 @@
+"""The leaderboard shows only what its sample supports: a false-alarm budget column needs 3.0/B hours of
+collision-free motion on both splits (else it says how many it needs), every false-alarm rate at a budget
+carries its exact Poisson interval, and a safety score on a handful of collisions is withheld."""
+
+import math
+
+import pytest
+
+from bdob_gym import benchmark
+from bdob_gym.benchmark import report, scoring, stats
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke")
+    benchmark.run(benchmark.make("smoke"), ["rob", "bdob"], out, progress=False)
+    return out
+
+
+def test_a_budget_the_free_time_cannot_resolve_is_withheld_and_says_what_it_needs(smoke):
+    table = report.write(smoke, plots=False)
+    for row in table:
+        assert row["free_hours_test"] < 0.3  # smoke: seconds of collision-free motion
+        assert not row["resolvable_10fah"] and not row["resolvable_1fah"]
+        assert row["needs_hours_10fah"] == pytest.approx(0.3, rel=2e-3)
+        assert row["needs_hours_1fah"] == pytest.approx(3.0, rel=2e-3)
+    text = (smoke / "leaderboard.md").read_text()
+    assert "needs 0.3 h" in text and "needs 3 h" in text and "Not resolvable here" in text
+    compact = report.compact(table)
+    assert "false-alarm budgets not resolvable" in compact and "detection @10/h" not in compact
+
+
+def test_with_enough_hours_the_columns_come_back_with_garwood_intervals(smoke, monkeypatch):
+    monkeypatch.setattr(scoring, "ZERO_EVENT_BOUND", 1e-6)  # as if the splits held hours of free motion
+    table = report.write(smoke, plots=False)
+    for row in table:
+        assert row["resolvable_10fah"]
+        k, hours = row["false_alarms_at_10fah"], row["free_hours_test"]
+        assert row["false_alarms_per_hour_at_10fah_garwood"] == pytest.approx(list(stats.garwood(k, hours)))
+    text = (smoke / "leaderboard.md").read_text()
+    assert "needs 0.3 h" not in text
+    compact = report.compact(table)
+    assert "detection @10/h" in compact and "Garwood" in compact
+
+
+def test_a_safety_score_on_few_collisions_is_withheld(smoke):
+    table = report.write(smoke, plots=False)
+    assert all(r["quasi_static_collisions"] < scoring.MIN_HARM_COLLISIONS for r in table)
+    text = (smoke / "leaderboard.md").read_text()
+    assert "(withheld)" in text and "are withheld" in text
+
+
+def test_resolvability_follows_the_zero_event_bound():
+    # 0 events in 3.0/B hours bound the rate at B: the bound is the Garwood one-sided bound
+    for budget in scoring.BUDGETS:
+        hours = scoring.ZERO_EVENT_BOUND / budget
+        assert stats.rate_upper_bound(0, hours) == pytest.approx(budget, rel=1e-9)
+    assert math.isclose(scoring.ZERO_EVENT_BOUND, 3.0, rel_tol=2e-3)
