@@ -56,3 +56,15 @@ def test_resolvability_follows_the_zero_event_bound():
         hours = scoring.ZERO_EVENT_BOUND / budget
         assert stats.rate_upper_bound(0, hours) == pytest.approx(budget, rel=1e-9)
     assert math.isclose(scoring.ZERO_EVENT_BOUND, 3.0, rel_tol=2e-3)
+
+
+def test_the_froc_envelope_is_monotone_and_keeps_the_best_detection():
+    from bdob_gym.benchmark.plots import froc_envelope
+
+    curve = [
+        {"test_false_alarms_per_hour": fa, "test_detection_rate": d}
+        for fa, d in [(100.0, 0.7), (0.0, 0.5), (50.0, 0.4), (50.0, 0.6), (200.0, 0.65), (math.nan, 1.0)]
+    ]
+    xs, ys = froc_envelope(curve)
+    assert xs == [0.0, 50.0, 100.0, 200.0]
+    assert ys == [0.5, 0.6, 0.7, 0.7]  # within 200/h the best reachable is still 0.7

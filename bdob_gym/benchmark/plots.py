@@ -60,7 +60,7 @@ def roc(out: Path, table: list[dict]) -> None:
     ax.set(
         xlabel="false-positive rate (1 s collision-free windows)",
         ylabel="detection rate",
-        title="ROC over threshold scale 0.5x-4x",
+        title="Version 0 ROC: 1 s collision-free windows, threshold scales 0.5x-4x (the FROC: tradeoff.png)",
         xlim=(-0.02, 1.02),
         ylim=(-0.02, 1.04),
     )
@@ -114,7 +114,7 @@ def false_alarms_vs_delay(out: Path, table: list[dict]) -> None:
     ax.set(
         xlabel="median delay (ms)",
         ylabel="false alarms per hour",
-        title="False alarms against delay",
+        title="False alarms against delay, at the calibrated thresholds (1x)",
     )
     ax.set_yscale("symlog", linthresh=1.0)
     ax.set_ylim(bottom=-0.3)
@@ -178,36 +178,80 @@ def sample_collision(out: Path, rows: list[dict]) -> None:
     _save(fig, out / "sample_collision.png")
 
 
+def froc_envelope(curve: list[dict]) -> tuple[list[float], list[float]]:
+    """The FROC's upper envelope over a scale sweep: for each false-alarm rate reached, the best detection
+    rate reachable within it (a non-decreasing step function of the false-alarm rate)."""
+    points = sorted((p["test_false_alarms_per_hour"], p["test_detection_rate"]) for p in curve)
+    xs, ys, best = [], [], -math.inf
+    for x, y in points:
+        if not (math.isfinite(x) and math.isfinite(y)):
+            continue
+        best = max(best, y)
+        if xs and x == xs[-1]:
+            ys[-1] = best
+        else:
+            xs.append(x)
+            ys.append(best)
+    return xs, ys
+
+
 def tradeoff(out: Path, table: list[dict]) -> None:
-    """Detection rate on observable collisions against false alarms per hour (test split) over the
-    threshold-scale sweep, with each detector's operating points (scales chosen on validation)."""
+    """An FROC (free-response operating characteristic, as detection in streams is reported): detection
+    rate on observable collisions against false alarms per hour of collision-free motion on the test split,
+    on a log axis, over the threshold-scale sweep. The curve is the upper envelope (monotone); the dots are
+    the scales themselves, not joined (a higher scale can detect more: a lower one may keep an alarm on
+    across a touch). Zero false alarms lie below the rate the free time can resolve (3.0/T): drawn at that
+    rate with a left-pointing marker. Squares and circles: the 1/h and 10/h operating points (scales chosen
+    on validation), where the free time resolves them."""
     rows = [r for r in table if r.get("curve")]
     if not rows:
         return
-    fig, ax = plt.subplots(figsize=(6, 4.2))
+    hours = rows[0].get("free_hours_test") or 0.0
+    floor = 3.0 / hours if hours > 0 else 1.0
+    look = styles([row["detector"] for row in rows])
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    xmax = floor
     for row in rows:
-        curve = sorted(
-            row["curve"], key=lambda p: (p["test_false_alarms_per_hour"], p["test_detection_rate"])
-        )
-        x = [p["test_false_alarms_per_hour"] for p in curve]
-        y = [p["test_detection_rate"] for p in curve]
-        (line,) = ax.plot(x, y, marker=".", ms=4, lw=1, label=row["detector"])
+        style = look[row["detector"]]
+        color = style["color"]
+        xs, ys = froc_envelope(row["curve"])
+        xs = [max(x, floor) for x in xs]
+        if xs:
+            xmax = max(xmax, max(xs))
+            ax.step(xs, ys, where="post", color=color, lw=style["lw"], ls=style["ls"], label=row["detector"])
+        for p in row["curve"]:
+            x, y = p["test_false_alarms_per_hour"], p["test_detection_rate"]
+            if math.isfinite(x) and math.isfinite(y):
+                ax.plot([max(x, floor)], [y], ls="none", marker="<" if x < floor else ".", ms=3, color=color)
         for budget, marker in (("1fah", "s"), ("10fah", "o")):
+            if not row.get(f"resolvable_{budget}", True):
+                continue
             px, py = row.get(f"false_alarms_per_hour_at_{budget}"), row.get(f"detection_rate_at_{budget}")
-            if px is not None and py is not None:
-                ax.plot([px], [py], marker=marker, color=line.get_color(), ms=7, mfc="none")
+            if px is not None and py is not None and math.isfinite(px) and math.isfinite(py):
+                ax.plot(
+                    [max(px, floor)], [py], marker=marker, color=color, ms=9, mfc="none", mew=1.8, ls="none"
+                )
     for budget in (1.0, 10.0):
         ax.axvline(budget, color="0.6", ls=":", lw=0.8)
-    ax.set_xscale("symlog", linthresh=1.0)
+    ax.axvline(floor, color="0.3", ls="--", lw=0.8)
+    ax.set_xscale("log")
+    ax.set_xlim(min(floor, 1.0) / 1.5, max(xmax, 10.0) * 1.5)
+    resolved = [b for b in ("1fah", "10fah") if rows[0].get(f"resolvable_{b}", True)]
+    points = (
+        "squares/circles: 1/h and 10/h operating points"
+        if resolved
+        else "no budget resolvable: no operating point"
+    )
     ax.set(
-        xlabel="false alarms per hour of collision-free motion (test)",
+        xlabel=f"false alarms per hour of collision-free motion (test; dashed: 3/T = {floor:.3g}/h, the "
+        "resolution of the free time)",
         ylabel="detection rate (observable collisions)",
-        title="Trade-off, threshold scale 0.5x-8x in order (square: 1/h point, circle: 10/h point)",
+        title=f"FROC over threshold scales 0.5x-8x (steps: upper envelope; dots: each scale)\n{points}",
         ylim=(0, 1.02),
     )
-    ax.set_xlim(left=0.0)
     ax.title.set_fontsize(8)
-    ax.legend(fontsize=7)
+    ax.xaxis.label.set_fontsize(8)
+    ax.legend(fontsize=7, loc="lower right")
     _save(fig, out / "tradeoff.png")
 
 
