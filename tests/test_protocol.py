@@ -142,3 +142,26 @@ def test_an_alarm_late_in_a_long_push_is_neither_a_detection_nor_false():
         T, alarm_between((2.5 + after + 0.1, 2.5 + after + 0.2)), np.zeros_like(T, bool), [push]
     )
     assert m.false_alarms == 1
+
+
+# -- a joint limit a contact pushed the arm into ------------------------------------------------------
+def test_a_contact_that_pushes_the_arm_into_a_joint_limit_adds_no_false_alarm():
+    """A push from 1.0 to 1.2 s drives joint 2 into its upper limit, where the open-loop arm stays until 4 s;
+    an alarm at 3.0 s (the limit's constraint torque, not in tau_ext) is the contact's consequence, and
+    that time is not collision-free. The same limit reached with no contact stays a false alarm."""
+    q_min, q_max = np.array([-2.0, -1.0]), np.array([2.0, 1.0])
+    q = np.zeros((len(T), 2))
+    q[:, 1] = np.clip((T - 1.0) * 2.0, 0.0, 1.0)  # reaches the limit at 1.5 s
+    q[T >= 4.0, 1] = 0.5  # pulled back off it at 4 s
+    push = [Touch(1.0, 1.2)]
+    consequences = matching.limit_consequences(T, q, q_min, q_max, push)
+    assert consequences == [(pytest.approx(1.5, abs=2e-3), pytest.approx(4.0 + matching.SETTLE_S, abs=2e-3))]
+    alarm = alarm_between((3.0, 3.05))
+    before = matching.match(T, alarm, np.zeros_like(T, bool), push)
+    after = matching.match(T, alarm, np.zeros_like(T, bool), push, consequences=consequences)
+    assert before.false_alarms == 1 and after.false_alarms == 0 and after.consequence_stops == 1
+    assert after.free_time_s == pytest.approx(before.free_time_s - (5.0 - 2.3), abs=5e-3)
+    # no contact before it: the limit run is collision-free motion, and its alarm a false one
+    assert matching.limit_consequences(T, q, q_min, q_max, []) == []
+    late = [Touch(8.0, 8.2)]
+    assert matching.limit_consequences(T, q, q_min, q_max, late) == []

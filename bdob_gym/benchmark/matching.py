@@ -35,9 +35,17 @@ recorded. The rules (benchmark version 1):
   ``SETTLE_S``, the recovery of the arm and the filters; base collisions included: a contact did
   happen), an **interaction stop** inside the span of an intended (guiding) contact, and otherwise a
   **false alarm**.
-- **Collision-free time** is the episode minus the spans of all contacts; false alarms per hour are
-  counted on it. (Version 0 also cut it into ``ROC_WINDOW_S`` windows for a false-positive rate; the
-  ``free_windows`` and ``false_windows`` counts are kept for that v0 field.)
+- **A joint limit reached because of a contact** is that contact's consequence: in the open-loop replay
+  the unstopped arm, pushed by a contact, can run into a joint limit and stay there, and the limit's
+  constraint torque (which is not in tau_ext) lies outside every contact span. `limit_consequences` labels
+  it from the physics: MuJoCo's joint-limit constraint acts exactly while a joint sits at (or beyond) its
+  range, so a run of samples with some joint within ``LIMIT_TOL_RAD`` of its range end that begins inside
+  a collision's span is excluded, with ``SETTLE_S`` after it; an alarm event that starts there is a
+  **consequence stop** (neither a detection nor a false alarm), and that time is not collision-free. A
+  limit reached in collision-free motion stays collision-free time.
+- **Collision-free time** is the episode minus the spans of all contacts and their consequences; false
+  alarms per hour are counted on it. (Version 0 also cut it into ``ROC_WINDOW_S`` windows for a
+  false-positive rate; the ``free_windows`` and ``false_windows`` counts are kept for that v0 field.)
 """
 
 from __future__ import annotations
@@ -92,6 +100,8 @@ class Match:
     """Time with the alarm on (fault alarms included), s: a stuck alarm shows here, not as events."""
     fault_time_s: float = 0.0
     """Time with a reported sensor fault, s."""
+    consequence_stops: int = 0
+    """Alarm events inside a contact's consequence (a joint limit it pushed the arm into)."""
 
 
 def is_base(contact) -> bool:
@@ -139,6 +149,35 @@ def span(contact: ContactLabel, tolerance_s: float = 0.0) -> tuple[float, float]
     return contact.onset - tolerance_s, contact.end + AFTER_S + SETTLE_S
 
 
+LIMIT_TOL_RAD = 1e-3
+"""A joint within this of its range end (rad) counts as at its limit: the constraint is active there, and
+a 20-bit encoder's count (6e-6 rad) or a soft constraint's penetration stays well inside it."""
+
+
+def limit_consequences(
+    t: np.ndarray,
+    q: np.ndarray,
+    q_min: np.ndarray,
+    q_max: np.ndarray,
+    contacts: Sequence[ContactLabel],
+    tol: float = LIMIT_TOL_RAD,
+) -> list[tuple[float, float]]:
+    """Intervals (s) in which some joint sits at its limit after a collision pushed it there: runs of
+    samples with a joint within ``tol`` of its range end that begin inside a collision's span, each with
+    ``SETTLE_S`` after it (see the module docstring)."""
+    q = np.asarray(q, dtype=float)
+    at = np.any((q <= np.asarray(q_min) + tol) | (q >= np.asarray(q_max) - tol), axis=1)
+    if not at.any():
+        return []
+    spans = [span(c) for c in contacts if c.collision]
+    starts, ends = alarm_runs(at)
+    out = []
+    for a, b in zip(starts, ends, strict=True):
+        if any(lo - _EPS <= t[a] <= hi + _EPS for lo, hi in spans):
+            out.append((float(t[a]), float(t[b]) + SETTLE_S))
+    return out
+
+
 def _step_s(t: np.ndarray) -> np.ndarray:
     """The time each sample stands for (its step to the next; the last one the median)."""
     if len(t) < 2:
@@ -154,6 +193,7 @@ def match(
     contacts: Sequence[ContactLabel],
     *,
     tolerance_s: float = 0.0,
+    consequences: Sequence[tuple[float, float]] = (),
 ) -> Match:
     """Score ``alarm`` (T,) against ``contacts``; ``fault`` (T,) marks samples the detector reported as
     sensor faults. Per-collision results cover every collision (base ones too: the caller leaves those
@@ -184,7 +224,7 @@ def match(
         fault_stopped.append(bool(fault_only))
         masked.append(bool(found is None and not fault_only and _alarm_on_at(t, alarm, lo)))
         delays.append(float((t[found] - c.onset) * 1e3) if found is not None else None)
-    false_alarms = fault_stops = interaction_stops = 0
+    false_alarms = fault_stops = interaction_stops = consequence_stops = 0
     windows = [(*span(c, tolerance_s), c.collision) for c in contacts]
     false_times = []
     for k in sorted(events):
@@ -198,10 +238,13 @@ def match(
         if hit:
             interaction_stops += 1
             continue
+        if any(lo - _EPS <= tk <= hi + _EPS for lo, hi in consequences):
+            consequence_stops += 1
+            continue
         false_alarms += 1
         false_times.append(tk)
     free = np.ones(len(t), dtype=bool)
-    for lo, hi, _ in windows:
+    for lo, hi in [(lo, hi) for lo, hi, _ in windows] + list(consequences):
         free &= ~((t >= lo) & (t <= hi))
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     step = _step_s(t)
@@ -221,6 +264,7 @@ def match(
         fault_stopped=tuple(fault_stopped),
         alarm_time_s=float(step[alarm].sum()),
         fault_time_s=float(step[fault].sum()),
+        consequence_stops=consequence_stops,
     )
 
 
@@ -266,7 +310,8 @@ def sweep(
     fault: np.ndarray,
     contacts: Sequence[ContactLabel],
     scales: Sequence[float],
+    consequences: Sequence[tuple[float, float]] = (),
 ) -> list[Match]:
     """`match` at every threshold scale: the alarm at scale s is ``ratio > s`` or a reported fault, with
     ``ratio`` (T,) = max_i |y_i| / threshold_i (the stop rule without debounce)."""
-    return [match(t, (ratio > s) | fault, fault, contacts) for s in scales]
+    return [match(t, (ratio > s) | fault, fault, contacts, consequences=consequences) for s in scales]

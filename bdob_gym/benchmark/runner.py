@@ -217,7 +217,7 @@ def score_scenario(
                     raise RuntimeError(f"calibration failed: {errors.get(name, 'no thresholds')}")
                 th = np.array(thresholds[name])
                 det = detectors.make(name, robot, nominal=nominal, stop=StopRule(thresholds=th))
-                replay = _replay(det, recorded, terms, th)
+                replay = _replay(det, recorded, terms, th, robot)
                 first_alarm[name] = replay.pop("first_alarm")
                 row.update(replay)
             except Exception as exc:  # recorded as failed on this episode, with its error
@@ -410,15 +410,22 @@ def _contact_row(c: episodes.Contact, thresholds: np.ndarray) -> dict:
     }
 
 
-def _replay(det, recorded: episodes.Episode, terms, thresholds: np.ndarray) -> dict:
+def _replay(det, recorded: episodes.Episode, terms, thresholds: np.ndarray, robot=None) -> dict:
+    """One detector's open-loop scores on one recorded episode; with ``robot``, a joint limit that a
+    contact pushed the arm into is that contact's consequence (`matching.limit_consequences`)."""
     rec = recorded.recording
+    consequences = (
+        []
+        if robot is None
+        else matching.limit_consequences(rec.t, rec.q, robot.q_min, robot.q_max, recorded.contacts)
+    )
     started = time.perf_counter()
     result = det.evaluate(rec, terms)
     elapsed = time.perf_counter() - started
     fault = result.fault != ""
     with np.errstate(invalid="ignore"):
         ratio = np.max(np.abs(np.where(np.isfinite(result.signal), result.signal, 0.0)) / thresholds, axis=1)
-    sweep = matching.sweep(rec.t, ratio, fault, recorded.contacts, SCALES)
+    sweep = matching.sweep(rec.t, ratio, fault, recorded.contacts, SCALES, consequences)
     scored = sweep[SCALES.index(1.0)]
     collisions = [c for c in recorded.contacts if c.collision]
     roc = {
@@ -439,6 +446,8 @@ def _replay(det, recorded: episodes.Episode, terms, thresholds: np.ndarray) -> d
             )
         ],
         "false_alarms": scored.false_alarms,
+        "consequence_stops": scored.consequence_stops,
+        "limit_consequence_s": float(sum(hi - lo for lo, hi in consequences)),
         "fault_stops": scored.fault_stops,
         "interaction_stops": scored.interaction_stops,
         "interactions": scored.interactions,
