@@ -68,3 +68,21 @@ def test_the_froc_envelope_is_monotone_and_keeps_the_best_detection():
     xs, ys = froc_envelope(curve)
     assert xs == [0.0, 50.0, 100.0, 200.0]
     assert ys == [0.5, 0.6, 0.7, 0.7]  # within 200/h the best reachable is still 0.7
+
+
+def test_a_suite_that_mixes_presets_is_ranked_on_realistic_with_ideal_beside(tmp_path):
+    from dataclasses import replace
+
+    smoke = benchmark.make("smoke")
+    ideal = tuple(replace(s, sensors="ideal") for s in smoke.tests)
+    mixed = replace(smoke, name="mixed", tests=smoke.tests + ideal)
+    assert {s.sensors for s in smoke.tests} == {"realistic"}
+    benchmark.run(mixed, ["rob"], tmp_path, progress=False)
+    table = report.write(tmp_path, plots=False)
+    (row,) = table
+    realistic_test = sum(1 for s in smoke.tests if s.split == "test")
+    assert row["episodes"] == realistic_test  # the headline pools no other preset
+    assert row["headline_sensors"] == "realistic"
+    text = (tmp_path / "leaderboard.md").read_text()
+    assert "**Headline: `realistic` sensors**" in text and "### Upper bound: `ideal` sensors" in text
+    assert {e["sensors"] for e in row["v1"]["by_sensors"]} == {"realistic", "ideal"}

@@ -174,35 +174,68 @@ def rank(table: list[dict]) -> list[dict]:
     return ordered
 
 
+HEADLINE_SENSORS = "realistic"
+"""The sensor preset of a suite's headline table where a suite mixes presets: the conditions of a deployed
+arm. Pooling across presets would mix a faulty stress preset (0.5 faults per second) into the ranking."""
+UPPER_BOUND_SENSORS = "ideal"
+"""The preset reported beside the headline as its upper bound."""
+
+
+def _sensors(row: dict) -> str:
+    return row.get("scenario", {}).get("sensors", "?")
+
+
+def _ranked(suite: str, suite_rows: list[dict]) -> list[dict]:
+    """The ranked rows of one suite's episodes (version 0 fields, and version 1 where it validates)."""
+    test = [r for r in suite_rows if r.get("split", "test") == "test"]
+    groups: dict[str, list[dict]] = {}
+    for row in test:
+        groups.setdefault(row["detector"], []).append(row)
+    part = [summarize(sorted(g, key=lambda r: r["key"]), det, suite) for det, g in sorted(groups.items())]
+    for row in part:
+        row["calibrated"] = all(r.get("calibrated", True) for r in groups[row["detector"]])
+    v1 = _version1(suite_rows)
+    if v1 is None:
+        return rank(part)
+    draws = {}
+    for row in part:
+        extra = v1["detectors"].get(row["detector"])
+        if extra is None:
+            continue
+        draws[row["detector"]] = extra.pop("draws")
+        row.update(extra)
+    for row in part:
+        row["v1"] = {k: v for k, v in v1.items() if k != "detectors"}
+    return scoring.rank_v1(part, {d: x["detection_rate_at_10fah"] for d, x in draws.items()})
+
+
 def leaderboard(rows: list[dict]) -> list[dict]:
     """One ranked row per (suite, detector): version 0 fields on the test episodes, and the version 1
-    figures where the suite has a validation split."""
+    figures where the suite has a validation split. A suite that mixes sensor presets is ranked on its
+    `HEADLINE_SENSORS` episodes; its `UPPER_BOUND_SENSORS` ranking rides along (``v1["upper_bound"]``),
+    and every preset's operating points stay in ``v1["by_sensors"]``."""
     by_suite: dict[str, list[dict]] = {}
     for row in rows:
         by_suite.setdefault(row.get("suite", "?"), []).append(row)
     table = []
     for suite, suite_rows in sorted(by_suite.items()):
-        test = [r for r in suite_rows if r.get("split", "test") == "test"]
-        groups: dict[str, list[dict]] = {}
-        for row in test:
-            groups.setdefault(row["detector"], []).append(row)
-        part = [summarize(sorted(g, key=lambda r: r["key"]), det, suite) for det, g in sorted(groups.items())]
-        for row in part:
-            row["calibrated"] = all(r.get("calibrated", True) for r in groups[row["detector"]])
-        v1 = _version1(suite_rows)
-        if v1 is None:
-            table += rank(part)
+        presets = {_sensors(r) for r in suite_rows}
+        if HEADLINE_SENSORS not in presets or len(presets) == 1:
+            table += _ranked(suite, suite_rows)
             continue
-        draws = {}
-        for row in part:
-            extra = v1["detectors"].get(row["detector"])
-            if extra is None:
-                continue
-            draws[row["detector"]] = extra.pop("draws")
-            row.update(extra)
-        for row in part:
-            row["v1"] = {k: v for k, v in v1.items() if k != "detectors"}
-        table += scoring.rank_v1(part, {d: x["detection_rate_at_10fah"] for d, x in draws.items()})
+        head = _ranked(suite, [r for r in suite_rows if _sensors(r) == HEADLINE_SENSORS])
+        every = _version1(suite_rows)
+        upper = (
+            _ranked(suite, [r for r in suite_rows if _sensors(r) == UPPER_BOUND_SENSORS])
+            if UPPER_BOUND_SENSORS in presets
+            else []
+        )
+        for row in head:
+            row["headline_sensors"] = HEADLINE_SENSORS
+            if "v1" in row:
+                row["v1"]["by_sensors"] = every["by_sensors"] if every else row["v1"].get("by_sensors", [])
+                row["v1"]["upper_bound"] = [{k: v for k, v in r.items() if k != "v1"} for r in upper]
+        table += head
     return table
 
 
@@ -385,6 +418,41 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
         )
     lines += _table_lines(header, body)
     lines += ["", *_sample_notes(rows)]
+    if rows and rows[0].get("headline_sensors"):
+        lines[0:0] = [
+            f"**Headline: `{rows[0]['headline_sensors']}` sensors** (the conditions of a deployed arm; "
+            "presets are not pooled: each preset's operating points are in the table below, and `faulty`'s "
+            "sensor faults are a test of their own).",
+            "",
+        ]
+    upper = (v1 or {}).get("upper_bound") or []
+    if upper:
+        lines += [
+            "",
+            f"### Upper bound: `{UPPER_BOUND_SENSORS}` sensors (the same protocol, exact sensors)",
+            "",
+        ]
+        lines += _table_lines(
+            [
+                "rank",
+                "detector",
+                "det. rate @1/h",
+                "det. rate @10/h",
+                "false alarms/h @10/h",
+                "delay ms @10/h",
+            ],
+            [
+                [
+                    f"{u['rank']}{'=' if u.get('tied_with_above') else ''}",
+                    u["detector"],
+                    _budget_cell(u, "detection_rate_at", "1fah"),
+                    _budget_cell(u, "detection_rate_at", "10fah"),
+                    _false_alarm_cell(u, "10fah"),
+                    _budget_cell(u, "delay_ms_median_at", "10fah"),
+                ]
+                for u in upper
+            ],
+        )
     if v1 is not None and v1.get("by_sensors"):
         lines += [
             "",
