@@ -15,6 +15,20 @@ Gravity is the MJCF's ``<option gravity="...">`` (MuJoCo's default (0, 0, -9.81)
 none), read with MuJoCo's parser, because Pinocchio's MJCF parser ignores that option and always uses
 (0, 0, -9.81). ``armature=False`` leaves the rotor inertia out of M (the model a link-side joint torque
 sensor sees: it measures the torque after the gear, which does not accelerate the rotor).
+
+G(q) also carries the two configuration-dependent passive forces MuJoCo applies that a real arm can have
+(read from MuJoCo's compile of the MJCF, `mjcf_passive`; Pinocchio's parser reads neither):
+
+    G(q) = sum_b (1 - gravcomp_b) m_b J_b(q)^T (-g) + K (q - q_spring)
+
+- a body's ``gravcomp`` (a counterweight or a compensating spring): MuJoCo applies the upward force
+  gravcomp_b m_b |g| at the body's centre of mass, so the joints carry only (1 - gravcomp_b) of its weight;
+- a linear joint spring (joint ``stiffness`` k and ``springref``, MuJoCo's ``qpos_spring``): MuJoCo
+  applies the passive torque -k (q - q_spring), which the joints hold like gravity.
+
+The energy observer's potential is the matching U(q) = U_g(q) (weights scaled by 1 - gravcomp_b)
++ 1/2 (q - q_spring)^T K (q - q_spring), so that dU/dq = G. An arm with neither (every catalogue arm) takes
+the gravity-only code path unchanged.
 """
 
 from __future__ import annotations
@@ -60,12 +74,13 @@ class NominalTerms(NamedTuple):
         q, dq: the state they were evaluated at.
         M: joint-space inertia matrix M(q), symmetric, armature included (unless ``armature=False``).
         C: Coriolis matrix C(q, q') with M' - 2C skew-symmetric (Pinocchio ``computeCoriolisMatrix``).
-        G: generalized gravity G(q).
+        G: generalized gravity G(q), gravity compensation and joint springs included (see the module).
         p: generalized momentum M(q) q'.
         Cdq: C(q, q') q'.
         CTdq: C(q, q')^T q' (the momentum observer's term, De Luca & Mattone 2005).
         friction: nominal friction torque tau_f(q').
-        potential: gravitational potential energy U_g(q), J (the energy observer's term).
+        potential: potential energy U(q), J (gravity, gravity compensation and joint springs; the energy
+            observer's term, dU/dq = G).
     """
 
     q: np.ndarray
@@ -147,6 +162,81 @@ def mjcf_gravity(path: str | Path) -> np.ndarray:
     return np.array(mujoco.MjSpec.from_file(str(path)).option.gravity, dtype=float)
 
 
+class PassiveElements(NamedTuple):
+    """The configuration-dependent passive forces of an MJCF file that the nominal model puts into G (see
+    the module), from MuJoCo's compile of the file (`mjcf_passive`).
+
+    Attributes:
+        stiffness: (n,) linear joint stiffness k, N m/rad, in ``robot.joint_names`` order.
+        spring_ref: (n,) spring rest angle q_spring, rad (MuJoCo's ``qpos_spring``, from ``springref``).
+        body_joint: (b,) for each body the joints move, the robot joint whose link carries it.
+        body_mass: (b,) kg.
+        body_gravcomp: (b,) the share of the body's weight MuJoCo compensates (``gravcomp``).
+        body_com: (b, 3) the body's centre of mass at q = 0, m (world frame).
+    """
+
+    stiffness: np.ndarray
+    spring_ref: np.ndarray
+    body_joint: tuple[str, ...]
+    body_mass: np.ndarray
+    body_gravcomp: np.ndarray
+    body_com: np.ndarray
+
+
+def mjcf_passive(robot: Robot) -> PassiveElements:
+    """Joint springs and body gravity compensation of ``robot``'s MJCF, read from MuJoCo's compile of it
+    (defaults, ``<include>``s and ``springdamper`` resolved), with the robot's armature written in as the
+    plant's scene does (``springdamper`` derives the stiffness from the joint inertia)."""
+    import mujoco
+
+    spec = mujoco.MjSpec.from_file(str(robot.mjcf_path))
+    for name, armature in zip(robot.joint_names, robot.armature, strict=True):
+        spec.joint(name).armature = float(armature)
+    model = spec.compile()
+    joints = [model.joint(name).id for name in robot.joint_names]
+    data = mujoco.MjData(model)
+    data.qpos[:] = 0.0
+    mujoco.mj_kinematics(model, data)
+    moving = [b for b in range(1, model.nbody) if model.body_weldid[b] != 0]
+    carrier = []
+    for b in moving:
+        owner = b
+        while model.body_jntnum[owner] == 0:  # a body without a joint rides on its parent's
+            owner = model.body_parentid[owner]
+        carrier.append(model.joint(model.body_jntadr[owner] + model.body_jntnum[owner] - 1).name)
+    return PassiveElements(
+        stiffness=np.array(model.jnt_stiffness[joints], dtype=float),
+        spring_ref=np.array(model.qpos_spring[model.jnt_qposadr[joints]], dtype=float),
+        body_joint=tuple(carrier),
+        body_mass=np.array(model.body_mass[moving], dtype=float),
+        body_gravcomp=np.array(model.body_gravcomp[moving], dtype=float),
+        body_com=np.array(data.xipos[moving], dtype=float).reshape(len(moving), 3),
+    )
+
+
+def _compensated_gravity_model(model, passive: PassiveElements):
+    """A copy of Pinocchio ``model`` whose links weigh what the joints carry: each link that carries a body
+    with ``gravcomp`` gets the mass sum_b (1 - gravcomp_b) m_b and its centre of mass (from MuJoCo's bodies;
+    no rotational inertia, which gravity does not see). Used for G and the potential only."""
+    import pinocchio as pin
+
+    gravity_model = pin.Model(model)
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))  # MuJoCo's q = 0, where body_com was taken
+    for name in sorted({j for j, g in zip(passive.body_joint, passive.body_gravcomp, strict=True) if g}):
+        joint = model.getJointId(name)
+        mass, moment = 0.0, np.zeros(3)
+        for j, m, g, com in zip(
+            passive.body_joint, passive.body_mass, passive.body_gravcomp, passive.body_com, strict=True
+        ):
+            if j == name:
+                mass += (1.0 - g) * m
+                moment += (1.0 - g) * m * data.oMi[joint].actInv(com)
+        lever = moment / mass if mass else np.zeros(3)
+        gravity_model.inertias[joint] = pin.Inertia(mass, lever, np.zeros((3, 3)))
+    return gravity_model
+
+
 class NominalModel:
     """Pinocchio model of a catalogue `Robot` with its catalogue parameters.
 
@@ -162,7 +252,10 @@ class NominalModel:
             the plant's actuator applies); False for a link-side torque sensor, which does not see it.
 
     Gravity is the MJCF's ``<option gravity>`` (`mjcf_gravity`), written into Pinocchio's
-    ``model.gravity``; for the default (0, 0, -9.81) this equals Pinocchio's own value bit for bit.
+    ``model.gravity``; for the default (0, 0, -9.81) this equals Pinocchio's own value bit for bit. Joint
+    springs (``stiffness``, ``spring_ref``) and body ``gravcomp`` (`mjcf_passive`) enter G and the
+    potential (see the module): ``gravity_model`` is the model G is computed on, ``model`` itself unless a
+    body has ``gravcomp``.
     """
 
     def __init__(self, robot: Robot, tool: ToolInertia | None = None, *, armature: bool = True) -> None:
@@ -178,6 +271,11 @@ class NominalModel:
             )
         # Pinocchio's MJCF parser ignores <option gravity>; MuJoCo's parser reads it
         self.model.gravity = pin.Motion(mjcf_gravity(robot.mjcf_path), np.zeros(3))
+        passive = mjcf_passive(robot)
+        self.stiffness, self.spring_ref = passive.stiffness, passive.spring_ref
+        self._sprung = bool(np.any(self.stiffness))
+        compensated = bool(np.any(passive.body_gravcomp))
+        self.gravity_model = _compensated_gravity_model(self.model, passive) if compensated else self.model
         self.armature = robot.armature.copy() if armature else np.zeros(robot.dof)
         self.model.armature = self.armature.copy()
         self.model.damping = robot.damping.copy()
@@ -187,6 +285,8 @@ class NominalModel:
             frame = self.model.frames[self.model.getFrameId(robot.flange_body)]
             inertia = pin.Inertia(tool.mass, tool.com, tool.inertia)
             self.model.inertias[frame.parentJoint] += frame.placement.act(inertia)
+            if compensated:  # the tool's weight is carried by the joints
+                self.gravity_model.inertias[frame.parentJoint] += frame.placement.act(inertia)
         self.data = self.model.createData()
         self.damping = robot.damping.copy()
         self.coulomb = robot.frictionloss.copy()
@@ -202,6 +302,24 @@ class NominalModel:
         if self._frictionless:
             return np.zeros_like(dq, dtype=float)
         return self.damping * dq + coulomb_friction(self.coulomb, dq)
+
+    def spring_torque(self, q: np.ndarray) -> np.ndarray:
+        """K (q - q_spring), N m: the torque the joints hold against the joint springs (MuJoCo's passive
+        torque is its negative); zero for an arm without springs."""
+        return self.stiffness * (np.asarray(q, dtype=float) - self.spring_ref)
+
+    def spring_energy(self, q: np.ndarray) -> np.ndarray | float:
+        """1/2 (q - q_spring)^T K (q - q_spring), J, for one q (n,) or each row of q (T x n)."""
+        stretch = np.asarray(q, dtype=float) - self.spring_ref
+        return 0.5 * np.sum(self.stiffness * stretch * stretch, axis=-1)
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """G(q), N m: gravity (with the gravity compensation) plus the joint springs (see the module)."""
+        import pinocchio as pin
+
+        q = np.ascontiguousarray(q, dtype=float)
+        G = pin.computeGeneralizedGravity(self.gravity_model, self.data, q)
+        return G + self.spring_torque(q) if self._sprung else G
 
     def _symmetric(self, M: np.ndarray) -> np.ndarray:
         M = np.array(M)
@@ -221,8 +339,12 @@ class NominalModel:
         upper = pin.crba(model, data, q)  # upper triangle only; Pinocchio returns new arrays
         C = pin.computeCoriolisMatrix(model, data, q, dq)
         # computeCoriolisMatrix leaves the forward kinematics of q in data: the potential energy from there
-        potential = pin.computePotentialEnergy(model, data)
-        G = pin.computeGeneralizedGravity(model, data, q)
+        gravity_model = self.gravity_model
+        potential = pin.computePotentialEnergy(gravity_model, data)
+        G = pin.computeGeneralizedGravity(gravity_model, data, q)
+        if self._sprung:
+            G = G + self.spring_torque(q)
+            potential += float(self.spring_energy(q))
         nominal_products(
             upper, C, dq, self.damping, self.coulomb, COULOMB_VELOCITY, M, p, Cdq, CTdq, friction
         )
@@ -239,13 +361,16 @@ class NominalModel:
         G, potential = np.full((T, n), np.nan), np.full(T, np.nan)
         import pinocchio as pin
 
-        model, data = self.model, self.data
+        model, data, gravity_model = self.model, self.data, self.gravity_model
         finite = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(dq), axis=1)
         for k in np.flatnonzero(finite):
             M[k] = pin.crba(model, data, q[k])
             C[k] = pin.computeCoriolisMatrix(model, data, q[k], dq[k])
-            G[k] = pin.computeGeneralizedGravity(model, data, q[k])
-            potential[k] = pin.computePotentialEnergy(model, data, q[k])
+            G[k] = pin.computeGeneralizedGravity(gravity_model, data, q[k])
+            potential[k] = pin.computePotentialEnergy(gravity_model, data, q[k])
+        if self._sprung:  # rows left NaN stay NaN
+            G += self.spring_torque(q)
+            potential += self.spring_energy(q)
         M = np.triu(M) + np.transpose(np.triu(M, 1), (0, 2, 1))
         return TermsBatch(
             M=M,
@@ -259,11 +384,18 @@ class NominalModel:
         )
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
-        """tau = M q'' + C q' + G + tau_f (RNEA plus nominal friction), N m."""
+        """tau = M q'' + C q' + G + tau_f (RNEA plus nominal friction), N m; G with the gravity compensation
+        and the joint springs (see the module)."""
         import pinocchio as pin
 
-        tau = pin.rnea(self.model, self.data, np.asarray(q, float), np.asarray(dq, float), ddq)
-        return np.array(tau) + self.friction(np.asarray(dq, float))
+        q = np.ascontiguousarray(q, dtype=float)
+        tau = np.array(pin.rnea(self.model, self.data, q, np.asarray(dq, float), ddq))
+        if self.gravity_model is not self.model:  # RNEA's gravity is the full weight's
+            tau += pin.computeGeneralizedGravity(self.gravity_model, self.data, q)
+            tau -= pin.computeGeneralizedGravity(self.model, self.data, q)
+        if self._sprung:
+            tau += self.spring_torque(q)
+        return tau + self.friction(np.asarray(dq, float))
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q), symmetric."""

@@ -1,6 +1,7 @@
 """Physics in a user's MJCF file that the nominal model (Pinocchio) cannot see is refused when the file
 loads, in one line naming the element (`bdob_gym.robots.unmodelled`); physics it models (gravity from
-``<option gravity>``) loads and passes the exact-model check; every catalogue arm still loads."""
+``<option gravity>``, linear joint springs, body ``gravcomp``) loads and passes the exact-model check;
+every catalogue arm still loads."""
 
 import re
 from pathlib import Path
@@ -8,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from bdob_gym import robots
+from bdob_gym.nominal import NominalModel
 from bdob_gym.robots import catalogue
 
 PLANAR2 = (Path(robots.__file__).parent / "assets" / "planar2.xml").read_text()
@@ -39,11 +41,12 @@ def _refusal(path: Path) -> str:
     return message
 
 
+SPRUNG = PLANAR2.replace(JOINT1, JOINT1.replace('damping="0"', 'damping="0" stiffness="50"'))
+COMPENSATED = PLANAR2.replace(
+    '<body name="link2" pos="0.5 0 0">', '<body name="link2" pos="0.5 0 0" gravcomp="1">'
+)
+
 REFUSED = {
-    "joint stiffness": (
-        lambda: PLANAR2.replace(JOINT1, JOINT1.replace('damping="0"', 'damping="0" stiffness="50"')),
-        r"joint 'joint1' has stiffness 50 N m/rad .*nominal model \(Pinocchio\) does not model",
-    ),
     "nonlinear joint stiffness": (
         lambda: PLANAR2.replace(JOINT1, JOINT1.replace('damping="0"', 'damping="0" stiffness="0 2 3"')),
         r"joint 'joint1' has a nonlinear stiffness, .*does not model",
@@ -70,12 +73,9 @@ REFUSED = {
         lambda: _before_end('<equality><joint name="lock" joint1="joint2" joint2="joint1"/></equality>'),
         r"equality 'lock' \(a joint constraint\) .*does not model",
     ),
-    "gravcomp": (
-        lambda: PLANAR2.replace(
-            '<body name="link2" pos="0.5 0 0">',
-            '<body name="link2" pos="0.5 0 0" gravcomp="1">',
-        ),
-        r"body 'link2' has gravcomp 1 .*does not model",
+    "actuatorgravcomp": (
+        lambda: COMPENSATED.replace('<joint name="joint2"', '<joint name="joint2" actuatorgravcomp="true"'),
+        r"joint 'joint2' has actuatorgravcomp=\"true\" .*does not model",
     ),
     "density": (lambda: _option('<option density="1.2"/>'), r"<option density=\"1.2\"> .*does not model"),
     "viscosity": (
@@ -106,25 +106,26 @@ def test_unmodelled_physics_is_refused_in_one_line_naming_it(tmp_path, case):
     assert re.search(shown, message), message
 
 
-def test_an_included_file_that_sets_a_spring_is_refused(tmp_path):
+def test_an_included_file_that_sets_a_spring_is_modelled(tmp_path):
     (tmp_path / "springs.xml").write_text('<mujoco><default><joint stiffness="50"/></default></mujoco>')
     path = _write(tmp_path, _option('<include file="springs.xml"/>'))
-    assert re.search(r"joint 'joint1' has stiffness 50 N m/rad .*does not model", _refusal(path))
+    robot = robots.resolve(str(path))
+    assert list(NominalModel(robot).stiffness) == [50.0, 50.0]
 
 
 def test_every_way_in_refuses_it(tmp_path):
     """A registered name and `from_mjcf` refuse what a path refuses (suites, ``--robot`` and the
     environments go through `robots.resolve`)."""
-    edit, shown = REFUSED["joint stiffness"]
+    edit, shown = REFUSED["equality"]
     path = _write(tmp_path, edit())
     with pytest.raises(ValueError, match=shown):
         robots.from_mjcf(path)
-    robots.register("sprung_arm", path)
+    robots.register("coupled_arm", path)
     try:
         with pytest.raises(ValueError, match=shown):
-            robots.resolve("sprung_arm")
+            robots.resolve("coupled_arm")
     finally:
-        robots.unregister("sprung_arm")
+        robots.unregister("coupled_arm")
 
 
 def test_inert_elements_load(tmp_path):
@@ -139,6 +140,27 @@ def test_inert_elements_load(tmp_path):
     text = text.replace('limited="true" range="-3.1 3.1"', 'limited="false"', 1)
     robot = robots.resolve(str(_write(tmp_path, text)))
     assert robot.q_min[0] < -6 and robot.q_max[0] > 6
+
+
+MODELLED = {
+    "joint spring": SPRUNG,
+    "joint spring with springref": SPRUNG.replace('stiffness="50"', 'stiffness="50" springref="0.3"'),
+    "gravcomp 1": COMPENSATED,
+    "gravcomp 0.5 with a spring": COMPENSATED.replace('gravcomp="1"', 'gravcomp="0.5"').replace(
+        JOINT1, JOINT1.replace('damping="0"', 'damping="0" stiffness="20" springref="-0.2"')
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(MODELLED))
+def test_springs_and_gravcomp_are_modelled(tmp_path, case):
+    """A joint spring and body gravity compensation load (no refusal) and pass the exact-model check:
+    the nominal model carries them in G (`bdob_gym.nominal`)."""
+    robot = robots.resolve(str(_write(tmp_path, MODELLED[case])))
+    report = robots.check_robot(robot, states=5, motion_s=0.3)
+    for name in ("inverse_dynamics", "mass_matrix", "gravity", "tracking", "rob_residual"):
+        assert report[name].passed, report[name].detail
+    assert report["gravity"].value < 1e-9 and report["rob_residual"].value < 1e-6
 
 
 @pytest.mark.parametrize("gravity", ["0 0 -3.7", "2 0 -9.6", "0 0 0"])

@@ -122,12 +122,11 @@ def inverse_dynamics_rows(nominal: NominalModel, rows: Rows) -> np.ndarray:
 
 
 def gravity_rows(nominal: NominalModel, q: np.ndarray) -> np.ndarray:
-    """G(q) at every row of ``q`` (T x n), N m."""
-    import pinocchio as pin
-
+    """G(q) at every row of ``q`` (T x n), N m: gravity and the modelled passive torques (joint springs,
+    gravity compensation), as the nominal model has them (`NominalModel.gravity`)."""
     out = np.empty_like(q, dtype=float)
     for k, qk in enumerate(q):
-        out[k] = pin.computeGeneralizedGravity(nominal.model, nominal.data, np.ascontiguousarray(qk))
+        out[k] = nominal.gravity(np.ascontiguousarray(qk))
     return out
 
 

@@ -70,11 +70,12 @@ def from_mjcf(
     ``ctrlrange`` (times its gear), its ``forcerange`` and the joint's ``actuatorfrcrange``, the tightest of
     them; position limits from the joint ``range`` (unlimited joints get +-2 pi).
 
-    Physics the nominal model cannot see (a joint spring, a passive tendon, an equality constraint,
-    ``gravcomp``, fluid forces, an inverted joint range; `bdob_gym.robots.unmodelled`) is refused in one
-    line naming the element, wherever the file sets it (an ``<include>`` too); then Pinocchio and MuJoCo
-    must agree at a few random states (`bdob_gym.robots.unmodelled.verify_dynamics`), or the file is
-    refused naming the joint.
+    Linear joint springs and body ``gravcomp`` are modelled (in the nominal model's G,
+    `bdob_gym.nominal`). Physics the nominal model cannot see (a nonlinear joint stiffness or damping, a
+    passive tendon, an equality constraint, ``actuatorgravcomp``, fluid forces, an inverted joint range;
+    `bdob_gym.robots.unmodelled`) is refused in one line naming the element, wherever the file sets it (an
+    ``<include>`` too); then Pinocchio and MuJoCo must agree at a few random states
+    (`bdob_gym.robots.unmodelled.verify_dynamics`), or the file is refused naming the joint.
 
     Args:
         path: the MJCF file.

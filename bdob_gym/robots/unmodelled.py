@@ -6,31 +6,32 @@ The nominal model (`bdob_gym.nominal`) is
 
     M(q) q'' + C(q, q') q' + G(q) + D q' + F_c tanh(q' / v_eps) = tau_J + tau_ext
 
-with gravity from ``<option gravity>``, the armature in M, and the joint ``damping`` and ``frictionloss``
-as D and F_c. Any other force MuJoCo applies reads, on the exact model, as an external torque without a
-contact: a 50 N m/rad joint spring on planar2 makes the exact-model momentum observer read 150 N m, and the
-benchmark's thresholds rise from about 2 N m to 187-302 N m. `refuse_unmodelled` refuses, from the
-compiled model (so an ``<include>``d file that sets one is refused as well):
+with gravity from ``<option gravity>``, the armature in M, the joint ``damping`` and ``frictionloss`` as D
+and F_c, and in G the two passive forces a real arm can have: a linear joint spring (``stiffness`` and
+``springref``) and a body's ``gravcomp`` (gravity compensation). Any other force MuJoCo applies reads, on
+the exact model, as an external torque without a contact (before springs were modelled, a 50 N m/rad
+joint spring on planar2 made the exact-model momentum observer read 150 N m, and the benchmark's
+thresholds rose from about 2 N m to 187-302 N m). `refuse_unmodelled` refuses, from the compiled model (so
+an ``<include>``d file that sets one is refused as well):
 
-- a joint ``stiffness`` (a spring) and MuJoCo's nonlinear stiffness and damping terms;
+- MuJoCo's nonlinear joint stiffness and damping terms;
 - a tendon with ``stiffness``, ``damping``, ``frictionloss``, ``armature`` or a ``range`` (a tendon
   without them applies no force and is accepted);
 - an active ``<equality>`` constraint (an inactive one is accepted: bdob-gym never activates it);
-- ``gravcomp`` on a body the joints move;
+- a joint's ``actuatorgravcomp`` where a body it moves has ``gravcomp`` (the compensation then passes
+  through the actuator and is clamped with its force, which the nominal model does not model);
 - ``<option density>`` or ``viscosity`` (fluid forces);
 - a joint ``range`` whose lower end is not below its upper one, which MuJoCo (with the default
   ``limited="auto"``) compiles as an unlimited joint.
 
 A torque limit beyond any arm's (a ``ctrlrange`` of 1e30) is refused with the actuators
-(`bdob_gym.robots.actuators`). Then `verify_dynamics` compares MuJoCo's inverse dynamics, mass matrix and
+(`bdob_gym.robots.actuators`). Then `verify_dynamics` compares MuJoCo's inverse dynamics (``mj_inverse``,
+which subtracts every passive force: the springs and the gravity compensation too), mass matrix and
 gravity with Pinocchio's at `LOAD_STATES` random states, the comparison ``check-robot`` makes
 (`bdob_gym.robots.check`), and refuses a file where they disagree, naming the joint: it catches what the
 list above misses (a disabled gravity flag, a parser difference). It takes 10-30 ms per file (measured on
 the catalogue arms) once MuJoCo, Pinocchio and numba are imported; the first load of a process imports
 them (about 0.45 s), as any simulation or detector does anyway.
-
-bdob-gym cannot yet put a real arm's spring or gravity compensation into its nominal model; such an arm
-is refused rather than benchmarked against a model that misses them.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from bdob_gym.robots.robot import Robot
+from bdob_gym.robots.robot import Robot, is_below
 
 if TYPE_CHECKING:  # MuJoCo and Pinocchio are imported on first use: ``import bdob_gym`` stays light
     import mujoco
@@ -162,7 +163,7 @@ def _name(model: mujoco.MjModel, kind: str, i: int) -> str:
 
 
 def _problems(model: mujoco.MjModel) -> Iterator[str]:
-    """Each unmodelled element, in one line (joints first, then tendons, equalities, bodies, options)."""
+    """Each unmodelled element, in one line (joints first, then tendons, equalities, options)."""
     import mujoco
 
     for j in range(model.njnt):
@@ -174,9 +175,14 @@ def _problems(model: mujoco.MjModel) -> Iterator[str]:
                 f'MuJoCo compiles as an unlimited joint: write range="{high:g} {low:g}", or remove it for '
                 "an unlimited joint"
             )
-        if model.jnt_stiffness[j]:
-            spring = f"stiffness {model.jnt_stiffness[j]:g} N m/rad"
-            yield f"{joint} has {spring} (a joint spring), {_NOT_MODELLED} torque as a collision: remove it"
+        if model.jnt_actgravcomp[j] and any(
+            model.body_gravcomp[b] for b in range(1, model.nbody) if is_below(model, b, model.jnt_bodyid[j])
+        ):
+            yield (
+                f'{joint} has actuatorgravcomp="true" (the gravity compensation of the bodies it moves '
+                f"passes through its actuator, clamped with its force), {_NOT_MODELLED} clamped torque as a "
+                "collision: remove it (gravcomp as a passive force is modelled)"
+            )
         if np.any(model.jnt_stiffnesspoly[j]):
             yield f"{joint} has a nonlinear stiffness, {_NOT_MODELLED} torque as a collision: remove it"
         if np.any(model.dof_dampingpoly[model.jnt_dofadr[j]]):
@@ -206,13 +212,6 @@ def _problems(model: mujoco.MjModel) -> Iterator[str]:
             yield (
                 f"equality {_name(model, 'equality', e)} (a {kind} constraint) couples the arm, "
                 f'{_NOT_MODELLED} constraint force as a collision: remove it (or give it active="false")'
-            )
-    for b in range(1, model.nbody):
-        if model.body_gravcomp[b] and model.body_weldid[b] != 0:  # a body fixed to the world feels no load
-            yield (
-                f"body {_name(model, 'body', b)} has gravcomp {model.body_gravcomp[b]:g} (gravity "
-                f"compensated by a force no joint torque carries), {_NOT_MODELLED} missing gravity torque "
-                "as a collision: remove it (bdob-gym's controllers compensate gravity with joint torques)"
             )
     for attr in ("density", "viscosity"):
         value = float(getattr(model.opt, attr))
