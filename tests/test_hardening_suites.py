@@ -249,5 +249,7 @@ def test_bench_workers_enter_the_memory_estimate(tmp_path, capsys):
     from bdob_gym.cli import main
 
     path = _write(tmp_path, robots=["keti7"], tasks=["paper_cycle"], model_errors=["paper"], duration_s=600)
-    assert main(["bench", "--suite", str(path), "--workers", "8", "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert (
+        main(["bench", "--suite", str(path), "--workers", "8", "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    )
     assert "x 8 workers" in capsys.readouterr().err
