@@ -7,6 +7,12 @@ For keti7 and panda on a recorded 10 s of the paper's cycle (paper model error, 
 - all built-in detectors together through a DetectorBank (one evaluation of M, C, G for all), and the
   nominal terms alone;
 - each detector offline (``evaluate``) on the recording with precomputed terms, samples per second;
+- each cost also as a ratio to the bare nominal-terms cost it rides on ("/ terms"): online, to one
+  evaluation of the terms per step; offline, to the batch of terms of the whole recording
+  (``terms_batch``), which a replay computes once and shares between all detectors. A ratio is measured
+  against a cost timed in the same run, so it varies less with the machine's load than a rate;
+- two variants of bdob that take another offline path (``VARIANTS``: the Butterworth low-pass, order 2,
+  and the model-free dob base), likewise, after the built-ins;
 - the learned detectors (``learned_cnn``, ``learned_ae``) likewise, after the bank.
 Timings are the fastest of 5 repetitions (the usual estimator of a cost on a noisy machine, as ``timeit``
 advises; medians on this shared 2-core machine vary by up to 2x between runs), side by side in one run.
@@ -28,6 +34,8 @@ from bdob_gym.nominal import NominalModel
 from bdob_gym.simulation import ArmSimulation
 
 MOVE_DEG = np.array([0, -30, -30, 30, -30, -30, 30])
+VARIANTS = {"bdob order=2": ("bdob", {"order": 2}), "bdob base=dob": ("bdob", {"base": "dob"})}
+"""Non-default parameters with their own offline path, timed beside the built-ins (not in the bank)."""
 
 
 def recording(name: str, seconds: float) -> Recording:
@@ -63,6 +71,11 @@ def run_terms(nominal: NominalModel, rec: Recording) -> None:
         nominal.terms(rec.q[k], rec.dq[k])
 
 
+def row(t_on: float, t_terms: float, rate: float, off_ratio: float) -> str:
+    """One table row: online us/update and its ratio to the terms, offline samples/s and its ratio."""
+    return f"{t_on * 1e6:17.1f} {t_on / t_terms:8.2f} {rate:18,.0f} {off_ratio:8.3f}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -79,15 +92,22 @@ def main() -> None:
         terms = [batch.at(k, rec.q[k], rec.dq[k]) for k in range(T)]
         print(f"\n{robot_name} ({robot.dof} DOF), {T} samples")
         t_terms = best_time(partial(run_terms, nominal, rec)) / T
+        t_batch = best_time(partial(nominal.terms_batch, rec.q, rec.dq))
         print(f"  nominal terms (M, C, G, p, C^T q', friction, U_g), once per step: {t_terms * 1e6:6.1f} us")
-        print(f"  {'detector':18s} {'online us/update':>17s} {'offline samples/s':>18s}")
+        print(f"  nominal terms for a replay (terms_batch): {T / t_batch:,.0f} samples/s")
+        print(f"  {'detector':18s} {'online us/update':>17s}  / terms {'offline samples/s':>18s}  / terms")
         total = 0.0
         for name in names:
             det = detectors.make(name, robot, nominal=nominal)
             t_on = best_time(partial(run_online, det, rec, terms)) / T
             t_off = best_time(partial(det.evaluate, rec, batch))
             total += t_on
-            print(f"  {name:18s} {t_on * 1e6:17.1f} {T / t_off:18,.0f}")
+            print(f"  {name:18s} {row(t_on, t_terms, T / t_off, t_off / t_batch)}")
+        for label, (name, params) in VARIANTS.items():
+            det = detectors.make(name, robot, nominal=nominal, **params)
+            t_on = best_time(partial(run_online, det, rec, terms)) / T
+            t_off = best_time(partial(det.evaluate, rec, batch))
+            print(f"  {label:18s} {row(t_on, t_terms, T / t_off, t_off / t_batch)}   (variant)")
         print(f"  sum of the {len(names)} single updates (terms given): {total * 1e6:.1f} us")
         bank = DetectorBank([detectors.make(n, robot, nominal=nominal) for n in names], nominal)
         t_bank = best_time(partial(run_bank, bank, rec)) / T
@@ -99,7 +119,8 @@ def main() -> None:
             det = detectors.make(name, robot, nominal=nominal)
             t_on = best_time(partial(run_online, det, rec, terms)) / T
             t_off = best_time(partial(det.evaluate, rec, batch))
-            print(f"  {name:18s} {t_on * 1e6:17.1f} {T / t_off:18,.0f}   (learned, shipped weights)")
+            cost = row(t_on, t_terms, T / t_off, t_off / t_batch)
+            print(f"  {name:18s} {cost}   (learned, shipped weights)")
 
 
 if __name__ == "__main__":

@@ -116,17 +116,28 @@ class BandPassDetector(Detector):
         return self.hp[0].copy()
 
     def _run(self, rec: Recording, terms: TermsBatch | None, start: int, stop: int) -> np.ndarray:
+        """Order 1: the online arithmetic over all rows in one compiled loop, from the state `_init` sets
+        (`Increment.run_band`): online's numbers (to the last bit of a recomputed pole), at several million
+        samples per second. Order 2: the array form at the segment's first step (`Increment.run`, the
+        Butterworth through ``lfilter``, the adaptive high-pass compiled over the rows by
+        `HighPass1.run`), about as fast; with one constant step it differs from online by the rounding of
+        the stamps, as ROB's replay does (on the paper's cycle: 1e-11 N m for stamps below 100 s, 6e-10 N m
+        at 1000 s, 4e-9 N m at 3000 s)."""
         n = self.robot.dof
-        dt = float(rec.t[start + 1] - rec.t[start])
-        segment = slice_terms(terms, start, stop)
-        u = self.increment.run(rec.dq[start:stop], rec.tau[start:stop], segment, dt)
         first = None if terms is None else terms.at(start, rec.q[start], rec.dq[start])
-        low0 = self.increment.steady(rec.dq[start], rec.tau[start], first)
+        segment = slice_terms(terms, start, stop)
+        V, U = self.corner_law()
         if self.params.order == 1:
-            low = self.lowpass.run(u / dt, dt, low0)
-        else:
-            low, _ = self.lowpass.run(u / dt, dt, self._butterworth_state(low0, dt))
-        corner = np.broadcast_to(self.corner(rec.dq[start + 1 : stop]), (stop - start - 1,))
+            out = np.empty((stop - start, n))
+            out[0] = self._init(rec.t[start], rec.q[start], rec.dq[start], rec.tau[start], first)
+            rows = kernels.segment_rows(rec.t[start:stop], rec.dq[start:stop], rec.tau[start:stop])
+            self.increment.run_band(self.packed, self.hp, rows, segment, V, U, out)
+            return out
+        dt = float(rec.t[start + 1] - rec.t[start])
+        u = self.increment.run(rec.dq[start:stop], rec.tau[start:stop], segment, dt)
+        low0 = self.increment.steady(rec.dq[start], rec.tau[start], first)
+        low, _ = self.lowpass.run(u / dt, dt, self._butterworth_state(low0, dt))
+        corner = V * np.max(np.abs(rec.dq[start + 1 : stop]), axis=1) + U  # as `kernels.highpass`
         out = np.zeros((stop - start, n))
         out[1:] = self.highpass.run(low, low0, np.zeros(n), corner, dt)
         return out

@@ -52,6 +52,16 @@ class LowPass1:
             cache.update(dt=dt, a=np.ascontiguousarray(a), b=np.ascontiguousarray(1.0 - a))
         return cache["a"]
 
+    def pole_cache(self, n: int, step_dt: float) -> kernels.PoleCache:
+        """The pole as `pole` holds it (call `pole` first), asked last at ``step_dt``, for a compiled loop
+        over n channels that keeps it by the same rule (`bdob_gym.detectors.kernels.PoleCache`)."""
+        gain = np.ascontiguousarray(np.broadcast_to(np.asarray(self.gain, dtype=float), (n,)))
+        return kernels.PoleCache(gain, self.method == "exact", float(step_dt), float(self._cache["dt"]))
+
+    def hold(self, dt: float, a: np.ndarray, b: np.ndarray) -> None:
+        """Take over the pole (a, b) that a compiled loop computed at step ``dt``, as `pole` would have."""
+        self.__dict__.setdefault("_cache", {}).update(dt=float(dt), a=a.copy(), b=b.copy())
+
     def step_increment(self, y: np.ndarray, u: np.ndarray, dt: float) -> None:
         """In place, compiled: y = a y + (1 - a) u / dt, for an increment u over the step."""
         a = self.pole(dt)
@@ -102,19 +112,16 @@ class HighPass1:
     """First-order high-pass s / (s + w_c), Tustin, with a per-sample corner w_c (rad/s)."""
 
     def run(self, x: np.ndarray, x0: np.ndarray, y0: np.ndarray, corner: np.ndarray, dt: float) -> np.ndarray:
-        """Outputs y_1..y_T for inputs x_1..x_T (rows), corners w_c,1..T, from x_0 and y_0."""
-        a = np.asarray(corner, dtype=float) * dt / 2.0
-        dx = np.diff(np.vstack([x0, x]), axis=0)
-        if np.ndim(a) == 0 or np.all(a == a[0]):
-            a0 = float(np.ravel(a)[0])
-            g, p = 1.0 / (1.0 + a0), (1.0 - a0) / (1.0 + a0)
-            return lfilter([g], [1.0, -p], dx, axis=0, zi=(p * y0)[None, :])[0]
-        gain, pole = 1.0 / (1.0 + a), (1.0 - a) / (1.0 + a)
+        """Outputs y_1..y_T for inputs x_1..x_T (rows, T x n), corners w_c,1..T (rad/s, (T,) or a scalar),
+        from x_0 and y_0: the online kernel's recursion over the rows, compiled
+        (`bdob_gym.detectors.kernels.highpass_rows`; a coefficient that changes every sample has no
+        ``lfilter`` form)."""
+        x = np.ascontiguousarray(x, dtype=float)
+        a = np.ascontiguousarray(np.broadcast_to(np.asarray(corner, dtype=float) * dt / 2.0, (len(x),)))
         out = np.empty_like(x)
-        y = y0.copy()
-        for k in range(len(x)):  # time-varying coefficients: a plain recursion
-            y = gain[k] * dx[k] + pole[k] * y
-            out[k] = y
+        kernels.highpass_rows(
+            x, np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(y0, dtype=float), a, out
+        )
         return out
 
 

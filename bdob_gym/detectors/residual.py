@@ -119,6 +119,41 @@ class Increment:
         self._dt, self._history = dt, 2
         kernels.momentum_band(terms.p, terms.CTdq, terms.G, terms.friction, tau, dq, S, H, dt, am3, V, U)
 
+    def run_band(
+        self,
+        S: np.ndarray,
+        H: np.ndarray,
+        rows: kernels.SegmentRows,
+        terms: TermsBatch | None,
+        V: float,
+        U: float,
+        out: np.ndarray,
+    ) -> None:
+        """`step_band` over rows 1..T-1 of a segment (``rows`` and ``terms``: rows 0..T-1; row 0 initialised
+        this increment and S, H), in one compiled loop (`kernels.momentum_band_rows`,
+        `kernels.dob_band_rows`); fills ``out[1:]`` (T x n) with the high-pass output.
+
+        The arithmetic is the online one, row by row: each row's own time step, the same Adams-Moulton
+        rule, and the low-pass pole recomputed when the online path recomputes it (a step that differs by
+        more than 1e-12 relative: the stamps of a long log do, in their last bits). The only difference is
+        where it is recomputed: ``math.exp`` in the loop, numpy's ``exp`` online, which may differ in the
+        last bit (1e-16 relative). So the rows need not be uniformly sampled."""
+        if len(rows.t) < 2:
+            return
+        dt = float(rows.t[1] - rows.t[0])
+        S[kernels.A] = self._lowpass.pole(dt)  # the first step's pole, as `step_band` asks for it
+        S[kernels.B] = self._lowpass._cache["b"]
+        pole = self._lowpass.pole_cache(S.shape[1], dt)
+        if self.base == "dob":
+            step_dt, cache_dt = kernels.dob_band_rows(rows, S, H, pole, V, U, out)
+        else:
+            model = kernels.momentum_rows(terms.p, terms.CTdq, terms.G, terms.friction)
+            step_dt, cache_dt = kernels.momentum_band_rows(rows, model, S, H, pole, V, U, out)
+            self._dt, self._history = float(rows.t[-1] - rows.t[-2]), 2
+        # S and H are left as the online steps leave them; so are the pole and the step history.
+        self._ab_dt = step_dt
+        self._lowpass.hold(cache_dt, S[kernels.A], S[kernels.B])
+
     def run(self, dq: np.ndarray, tau: np.ndarray, terms: TermsBatch | None, dt: float) -> np.ndarray:
         """u_1..u_{T-1} of a uniformly sampled segment (rows 0..T-1, row 0 initialises)."""
         if self.base == "dob":
