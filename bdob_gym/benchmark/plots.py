@@ -255,8 +255,65 @@ def tradeoff(out: Path, table: list[dict]) -> None:
     _save(fig, out / "tradeoff.png")
 
 
+def performance_profile(out: Path, rows: list[dict], table: list[dict]) -> None:
+    """rliable's performance profile (Agarwal et al., NeurIPS 2021; `bdob_gym.benchmark.aggregate`) of the
+    leaderboard's first version-1 suite: for each tau, the share of arm-runs (physical robots of each arm)
+    whose detection rate exceeds tau, with pointwise 95 % stratified-bootstrap bands, one curve per
+    detector in ranking order (the first len(MARKERS)). Withheld, and a stale file removed, below
+    `aggregate.MIN_PROFILE_ARMS` arms or `aggregate.MIN_PROFILE_RUNS` physical robots in an arm."""
+    from bdob_gym.benchmark import aggregate
+
+    path = out / "performance_profile.png"
+    ranked = [r for r in table if "detection_rate_at_10fah" in r]
+    if not ranked:
+        return
+    suite, sensors = ranked[0].get("suite", "?"), ranked[0].get("headline_sensors")
+    ranked = [r for r in ranked if r.get("suite", "?") == suite]
+    chosen = [r for r in rows if sensors is None or r.get("scenario", {}).get("sensors") == sensors]
+    scores = aggregate.suite_scores(chosen, suite)
+    if scores is None or aggregate.profile_withheld([len(r) for r in scores["runs"]]):
+        path.unlink(missing_ok=True)
+        return
+    names = [r["detector"] for r in ranked if r["detector"] in scores["scores"]]
+    shown = names[: len(MARKERS)]
+    look = styles(shown)
+    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    for name in shown:
+        profile = aggregate.profile_estimate(scores["scores"][name])
+        style = look[name]
+        taus, low, high = profile["taus"], *profile["ci"]
+        ax.fill_between(taus, low, high, color=style["color"], alpha=0.15, lw=0, step="post")
+        ax.step(
+            taus,
+            profile["value"],
+            where="post",
+            color=style["color"],
+            ls=style["ls"],
+            lw=style["lw"],
+            zorder=style["zorder"],
+            label=name,
+        )
+    runs = [len(r) for r in scores["runs"]]
+    spread = f"{min(runs)}" if min(runs) == max(runs) else f"{min(runs)}-{max(runs)}"
+    more = f"; the top {len(shown)} of {len(names)} rows" if len(shown) < len(names) else ""
+    where = f", {sensors} sensors" if sensors else ""
+    ax.set(
+        xlabel="tau: detection rate on observable collisions of one physical robot",
+        ylabel="share of arm-runs with a detection rate > tau",
+        title=f"Performance profile (rliable's score distribution), {suite}{where}\n"
+        f"{len(runs)} arms x {spread} physical robots, {scores['basis']}\n"
+        f"bands: 95 % stratified bootstrap over physical robots within each arm{more}",
+        xlim=(0.0, 1.02),  # past 1, so that the drop to 0 at tau = 1 shows
+        ylim=(0.0, 1.02),
+    )
+    ax.title.set_fontsize(8)
+    ax.legend(fontsize=7, loc="lower left")
+    _save(fig, path)
+
+
 def write_all(out: Path, rows: list[dict], table: list[dict]) -> None:
     tradeoff(out, table)
+    performance_profile(out, rows, table)
     roc(out, table)
     delays(out, rows, table)
     false_alarms_vs_delay(out, table)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bdob_gym.benchmark import scoring
+from bdob_gym.benchmark import aggregate, scoring
 from bdob_gym.benchmark.runner import ROC_SCALES, read_lines, write_atomic
 
 V1_COLUMNS = [
@@ -205,8 +205,12 @@ def _ranked(suite: str, suite_rows: list[dict]) -> list[dict]:
         draws[row["detector"]] = extra.pop("draws")
         row.update(extra)
     for row in part:
-        row["v1"] = {k: v for k, v in v1.items() if k != "detectors"}
-    return scoring.rank_v1(part, {d: x["detection_rate_at_10fah"] for d, x in draws.items()})
+        row["v1"] = {k: v for k, v in v1.items() if k not in ("detectors", "arm_scores")}
+    ranked = scoring.rank_v1(part, {d: x["detection_rate_at_10fah"] for d, x in draws.items()})
+    over_arms = aggregate.over_arms(v1["arm_scores"], [r["detector"] for r in ranked])
+    for row in ranked:
+        row["v1"]["aggregate"] = over_arms
+    return ranked
 
 
 def leaderboard(rows: list[dict]) -> list[dict]:
@@ -266,6 +270,7 @@ def _version1(rows: list[dict]) -> dict | None:
         "breakdowns": scoring.breakdowns(data, points),
         "by_sensors": scoring.by_sensors(rows),
         "reactions": scoring.reaction_harm(data),
+        "arm_scores": aggregate.arm_run_scores(data, points),
     }
 
 
@@ -425,6 +430,8 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
             "sensor faults are a test of their own).",
             "",
         ]
+    if v1 is not None and v1.get("aggregate"):
+        lines += _markdown_aggregate(v1["aggregate"], rows)
     upper = (v1 or {}).get("upper_bound") or []
     if upper:
         lines += [
@@ -579,6 +586,57 @@ def _harm_cells(entry: dict, fields: tuple[str, ...] = HARM_FIELDS) -> list[str]
     return [_cell(entry, f) for f in fields]
 
 
+def _markdown_aggregate(over: dict, rows: list[dict]) -> list[str]:
+    """The aggregate over arms by rliable's method (`aggregate.over_arms`), rows in ranking order."""
+    lines = ["", "### Aggregate over arms (rliable's method)", ""]
+    rows = [r for r in rows if r.get("suite") == rows[0].get("suite")] if rows else []
+    runs = over["runs_per_arm"]
+    if not runs:
+        return [
+            *lines,
+            "No physical robot of the test split has an observable collision: nothing to aggregate.",
+        ]
+    spread = f"{min(runs)}" if min(runs) == max(runs) else f"{min(runs)}-{max(runs)}"
+    left = f"; {over['left_out']} without an observable collision left out" if over["left_out"] else ""
+    sensors = rows[0].get("headline_sensors") if rows else None
+    episodes = f"`{sensors}`-sensor test episodes" if sensors else "test episodes"
+    lines += [
+        "Agarwal et al., NeurIPS 2021 (rliable), each arm a task and its physical robots the runs. Score of "
+        f"an arm-run: detection rate on the observable collisions of that physical robot's {episodes} "
+        f"{over['basis']}; {len(runs)} arm(s) ({', '.join(map(str, over['arms']))}), {spread} physical "
+        f"robot(s) each, {sum(runs)} arm-runs{left}. **IQM**: interquartile mean over arms x runs (rliable's "
+        "`aggregate_iqm`). **P(> next row)**: probability of improvement over the next row (rliable's "
+        "`probability_of_improvement`: per arm, the share of run pairs the row wins, ties half, averaged "
+        "over arms). Brackets: 95 % stratified bootstrap percentile intervals, physical robots resampled "
+        f"within each arm ({over['reps']} draws); for P one draw of robots serves both rows, which were "
+        "scored on the same robots (paired).",
+        "",
+    ]
+    by_detector = {e["detector"]: e for e in over["rows"]}
+    body = []
+    for r in rows:
+        e = by_detector.get(r["detector"])
+        better = (e or {}).get("improvement_over_next")
+        body.append(
+            [
+                str(r["rank"]),
+                r["detector"],
+                "-" if e is None else f"{_fmt(e['iqm']['value'])} {_fmt(e['iqm']['ci'])}",
+                "" if better is None else f"{_fmt(better['value'])} {_fmt(better['ci'])}",
+                "" if better is None else better["vs"],
+            ]
+        )
+    lines += _table_lines(["rank", "detector", "IQM [95 %]", "P(> next row) [95 %]", "next row"], body)
+    withheld = over.get("profile_withheld")
+    return [
+        *lines,
+        "",
+        withheld
+        or "Performance profile (share of arm-runs whose score exceeds tau, with 95 % bands): "
+        "`performance_profile.png`; the figures above: `aggregate.json`.",
+    ]
+
+
 def _markdown_reactions(table: list[dict]) -> list[str]:
     """The detector x reaction harm section (`scoring.reaction_harm`)."""
     lines = [
@@ -654,6 +712,8 @@ def write(out: Path | str, plots: bool = True) -> list[dict]:
         if v1["reactions"]:
             write_atomic(out / "reactions.csv", _csv([_clean(e) for e in v1["reactions"]]))
         summary = {"counts": v1["counts"], "transient_impacts": v1["transient_impacts"]}
+        if v1.get("aggregate"):
+            write_atomic(out / "aggregate.json", json.dumps(_clean(v1["aggregate"]), indent=1))
         write_atomic(out / "summary.json", json.dumps(_clean(summary), indent=1))
     write_atomic(out / "leaderboard.md", text)
     if plots:
