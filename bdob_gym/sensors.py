@@ -141,6 +141,17 @@ PRESETS: dict[str, SensorSpec] = {
 # 0.006 rad/s quantisation step in q', the harshest input for momentum-based detectors.
 PRESETS["differenced"] = replace(PRESETS["realistic"], velocity="difference", velocity_noise_rad_s=0.0)
 PRESETS["faulty"] = replace(PRESETS["realistic"], faults=FaultSpec(rate_per_s=0.5))
+# The same faults at a rate a real arm could show: one per 10 minutes (the `faulty` preset, 0.5 per second,
+# stays as the stress test). No field data on joint-torque-sensor faults (spikes, stuck values, drifts)
+# was found, so the rate is an assumption, anchored on what is reported for communication faults: on a
+# Franka setup that passed the vendor's communication test (43 of 10,000 robot states lost, i.e. missed
+# cycles, which the detectors see as a longer time step), the maintainer answered that "in hour long runs,
+# communication constraints violation errors can maybe not always be avoided" (frankarobotics/libfranka
+# issue #123, 2022), i.e. about one reflex-level fault per hour of operation; that reflex needs about 20
+# missed packets in a row (Polymetis troubleshooting). Shorter faults below the reflex (a repeated frame, a
+# one-sample outlier) are assumed several times as frequent: 6 per hour. Kinds and durations as `faulty`.
+FAULTY_RARE_RATE_PER_S = 1.0 / 600.0
+PRESETS["faulty_rare"] = replace(PRESETS["realistic"], faults=FaultSpec(rate_per_s=FAULTY_RARE_RATE_PER_S))
 # The same torque sensors with position and velocity from a motor-side encoder: 2^17 counts per motor turn
 # behind a 100:1 gear (13,107,200 counts per joint turn, 4.8e-7 rad), differenced at the control rate
 # (a 4.8e-4 rad/s step in q' at 1 kHz, against 6.0e-3 rad/s for the 20-bit joint encoder). Gear
@@ -169,8 +180,9 @@ PRESETS["franka_measured"] = SensorSpec(
 
 def preset(name: str) -> SensorSpec:
     """The named sensor preset: ``ideal``, ``realistic``, ``differenced`` (joint-encoder differencing),
-    ``motor_encoder`` (motor-side encoder differencing), ``faulty`` (realistic plus faults) or
-    ``franka_measured`` (a real Franka Panda's torque sensors, measured on its logs)."""
+    ``motor_encoder`` (motor-side encoder differencing), ``faulty`` (realistic plus 0.5 faults per second:
+    the stress test), ``faulty_rare`` (realistic plus one fault per 10 minutes: an assumed real arm's rate)
+    or ``franka_measured`` (a real Franka Panda's torque sensors, measured on its logs)."""
     if name not in PRESETS:
         raise ValueError(f"unknown sensor preset {name!r}; known: {', '.join(PRESETS)}")
     return PRESETS[name]

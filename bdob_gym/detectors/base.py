@@ -19,6 +19,13 @@ sample after it is accepted again. After a fault restart the estimator's transie
 ``WARMUP_MAX_S``; ``fault = "warm-up after <reason>"``, alarm raised), so that an estimator that settles
 slower on a moving arm than at rest raises no unflagged alarm. Bad *parameters* raise ``ValueError`` at
 construction, in one line naming the parameter; so does a nominal model of another robot.
+
+Sensor faults that pass these checks (a dropout that repeats the last sample, a stuck channel, a spike, a
+drift) are a `bdob_gym.detectors.monitor.FaultMonitor`'s: a detector built with ``monitor=`` consults its
+own monitor on every sample that passes them (online in `Detector.advance`, offline in `_valid_rows`,
+the same compiled checks), and a flagged sample is an input fault like the others: alarm, reason (the
+monitor's, e.g. ``spike: tau[2] jumped ...``), restart with the warm-up. Without a monitor (the default)
+nothing changes.
 """
 
 from __future__ import annotations
@@ -31,6 +38,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from bdob_gym.detectors import kernels
+from bdob_gym.detectors import monitor as monitor_mod
 from bdob_gym.nominal import NominalModel, NominalTerms, TermsBatch
 from bdob_gym.robots.robot import Robot
 from bdob_gym.truth import Recording
@@ -260,6 +268,8 @@ class Detector(ABC):
         params: a ``Params`` instance (or None for the defaults).
         stop: the stop rule (thresholds, debounce, contact level).
         nominal: a shared `NominalModel` of the same robot (built if None).
+        monitor: a `FaultMonitor` (the detector keeps a fresh one with its parameters, never a shared
+            history), True (the defaults) or None (no sensor-fault monitor).
 
     ``params.dt_max`` (if the parameters have it) is enforced: a larger time step is a fault.
     """
@@ -280,6 +290,7 @@ class Detector(ABC):
         *,
         stop: StopRule | None = None,
         nominal: NominalModel | None = None,
+        monitor: monitor_mod.FaultMonitor | bool | None = None,
     ) -> None:
         if not isinstance(robot, Robot):
             raise ValueError(f"robot must be a Robot, got {type(robot).__name__}")
@@ -300,6 +311,8 @@ class Detector(ABC):
         self._dt_max = float(getattr(params, "dt_max", math.inf))
         self._q_low = np.asarray(robot.q_min, dtype=float) - Q_SLACK_RAD
         self._q_high = np.asarray(robot.q_max, dtype=float) + Q_SLACK_RAD
+        self._monitor = monitor_mod.resolve(monitor)
+        self._monitoring = True  # off while `evaluate` runs the estimator on rows the monitor already saw
         self._restart_state()
         self._setup()
         self.stop = stop if stop is not None else self._default_stop()
@@ -314,9 +327,17 @@ class Detector(ABC):
         self._t_restart = math.nan
 
     def _fresh(self) -> None:
-        """A fresh estimator, as constructed (filter designs and their caches rebuilt)."""
+        """A fresh estimator, as constructed (filter designs and their caches rebuilt; the monitor's
+        history forgotten)."""
         self._restart_state()
         self._setup()
+        if self._monitor is not None:
+            self._monitor.reset()
+
+    @property
+    def monitor(self) -> monitor_mod.FaultMonitor | None:
+        """The detector's own sensor-fault monitor, or None."""
+        return self._monitor
 
     @property
     def warmup_s(self) -> float:
@@ -421,6 +442,10 @@ class Detector(ABC):
                 return self.fail(dt_fault(t - self._t_prev, self._dt_max))
             if not kernels.within(q, self._q_low, self._q_high):
                 return self.fail(self.range_fault(q))
+            if self._monitor is not None and self._monitoring:
+                fault = self._monitor.check(t, q, dq, tau, tau_cmd)
+                if fault is not None:
+                    return self.fail(fault)
             if terms is None and self.needs_terms:
                 terms = self.nominal.terms(q, dq)
             if self._live:
@@ -495,6 +520,29 @@ class Detector(ABC):
         level = np.full(T, 2, dtype=np.int8)
         self._fresh()
         warmup = self.warmup_s
+        self._monitoring = False  # `_valid_rows` ran it: the rows left are the ones it let through
+        try:
+            self._segments(rec, terms, valid, signal, level, fault, warmup)
+        finally:
+            self._monitoring = True
+        broken = valid & ~np.all(np.isfinite(signal), axis=1)
+        fault[broken] = "estimate is not finite (inputs out of the model's range)"
+        level[broken] = 2
+        return OfflineResult(
+            signal=signal, threshold=self.thresholds, level=level, alarm=level == 2, fault=fault
+        )
+
+    def _segments(
+        self,
+        rec: Recording,
+        terms: TermsBatch | None,
+        valid: np.ndarray,
+        signal: np.ndarray,
+        level: np.ndarray,
+        fault: np.ndarray,
+        warmup: float,
+    ) -> None:
+        """The estimator over each valid segment of ``rec`` (into ``signal``, ``level``, ``fault``)."""
         for start, stop in _segments(valid):
             self._t_prev, self._above, self._live, self._restart = None, 0, False, None
             if stop - start == 1:
@@ -518,12 +566,6 @@ class Detector(ABC):
                 warm = start + np.arange(end)
                 fault[warm] = f"warm-up after {fault[start - 1]}"
                 level[warm] = 2
-        broken = valid & ~np.all(np.isfinite(signal), axis=1)
-        fault[broken] = "estimate is not finite (inputs out of the model's range)"
-        level[broken] = 2
-        return OfflineResult(
-            signal=signal, threshold=self.thresholds, level=level, alarm=level == 2, fault=fault
-        )
 
     def _warm_end(self, t: np.ndarray, signal: np.ndarray, warmup: float) -> int:
         """How many rows of a segment that restarts after a fault are flagged as warm-up (as online)."""
@@ -540,8 +582,9 @@ class Detector(ABC):
 
     def _valid_rows(self, rec: Recording, fault: np.ndarray) -> np.ndarray:
         """Rows that `update` accepts from `reset` on (the reasons are filled in for the others): the
-        values pass `validate`, the time stamp increases, and the step from the previous accepted row is
-        at most ``dt_max`` (unless that row was a fault); vectorised when nothing is wrong."""
+        values pass `validate`, the time stamp increases, the step from the previous accepted row is at
+        most ``dt_max`` (unless that row was a fault), and the monitor (if any) does not flag the row;
+        vectorised (the monitor: one compiled scan) when nothing else is wrong."""
         ok = np.isfinite(rec.t)
         for name in ("q", "dq", "tau", "tau_cmd"):
             value = getattr(rec, name)
@@ -553,13 +596,24 @@ class Detector(ABC):
         in_range = np.all((rec.q >= self._q_low) & (rec.q <= self._q_high), axis=1)
         ok &= in_range
         dt = np.diff(rec.t)
+        monitor = self._monitor
         if np.all(ok) and np.all((dt >= DT_MIN_S) & (dt <= self._dt_max)):
-            return ok
+            if monitor is None:
+                return ok
+            # every row reaches the monitor, as online (a flagged row only skips the next row's dt test)
+            has_cmd = np.full(len(rec), rec.tau_cmd is not None)
+            has_cmd[0] = False  # `reset` takes no tau_cmd
+            reasons = monitor.scan(rec, has_cmd)
+            flagged = reasons != ""
+            fault[flagged] = reasons[flagged]
+            return ~flagged
         # Something is wrong: follow `update`'s time line row by row (plain floats, no arrays).
         valid = np.zeros(len(rec), dtype=bool)
         t_prev: float | None = None
         live = False
         dt_max = self._dt_max
+        if monitor is not None:
+            monitor.reset()
         for k, tk in enumerate(rec.t.tolist()):
             before = t_prev
             if (
@@ -567,6 +621,12 @@ class Detector(ABC):
                 and (t_prev is None or tk > t_prev)
                 and not (live and not DT_MIN_S <= tk - t_prev <= dt_max)
             ):
+                if monitor is not None:
+                    cmd = None if k == 0 or rec.tau_cmd is None else rec.tau_cmd[k]
+                    reason = monitor.check(tk, rec.q[k], rec.dq[k], rec.tau[k], cmd)
+                    if reason is not None:  # as `fail`: the time line keeps the last accepted stamp
+                        fault[k], live = reason, False
+                        continue
                 valid[k], t_prev, live = True, tk, True
                 continue
             live = False

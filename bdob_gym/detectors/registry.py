@@ -8,6 +8,7 @@ from importlib.metadata import entry_points
 from typing import Any
 
 from bdob_gym.detectors.base import Detector, StopRule
+from bdob_gym.detectors.monitor import FaultMonitor
 from bdob_gym.nominal import NominalModel
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
@@ -71,9 +72,13 @@ def make(
     *,
     stop: StopRule | None = None,
     nominal: NominalModel | None = None,
+    monitor: FaultMonitor | bool | None = None,
     **params: Any,
 ) -> Detector:
-    """Build detector ``name`` for ``robot`` with parameters ``params`` (fields of its ``Params``)."""
+    """Build detector ``name`` for ``robot`` with parameters ``params`` (fields of its ``Params``).
+
+    ``monitor``: a `FaultMonitor` (the detector keeps its own with those parameters), True (the
+    defaults) or None (none, the default): sensor faults it flags stop the arm as input faults."""
     cls = detector_class(name)
     robot = catalogue.make(robot) if isinstance(robot, str) else robot
     fields = getattr(cls.Params, "__dataclass_fields__", {})
@@ -83,4 +88,5 @@ def make(
             f"unknown parameter(s) {', '.join(sorted(unknown))} for detector {name!r}; "
             f"its parameters: {', '.join(fields)}"
         )
-    return cls(robot, cls.Params(**params), stop=stop, nominal=nominal)
+    extra = {} if monitor is None else {"monitor": monitor}  # a plug-in's own __init__ may not take it
+    return cls(robot, cls.Params(**params), stop=stop, nominal=nominal, **extra)
