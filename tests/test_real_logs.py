@@ -427,3 +427,50 @@ def test_a_long_log_is_evaluated_in_blocks_with_the_same_numbers(name, monkeypat
     assert list(streamed.fault) == list(whole.fault)
     np.testing.assert_array_equal(streamed.alarm, whole.alarm)
     np.testing.assert_allclose(streamed.signal, whole.signal, rtol=0, atol=1e-9)
+
+
+# -- score leftovers: encodings, duplicate columns, bad flags, a missing --out folder ---------------------
+def test_encodings_name_the_file(tmp_path):
+    good = write_franka(tmp_path / "g.csv")
+    text = good.read_bytes()
+    (tmp_path / "bom.csv").write_bytes(b"\xef\xbb\xbf" + text)  # a byte-order mark is fine
+    assert len(load(tmp_path / "bom.csv", 7, cmap=column_map("franka")).recording) == 1000
+    (tmp_path / "latin.csv").write_bytes(text.replace(b"label", b"lab\xe9l", 1))
+    with pytest.raises(LogError, match=r"latin\.csv: not UTF-8 text \(byte \d+, line 1\)"):
+        load(tmp_path / "latin.csv", 7, cmap=column_map("franka"))
+    (tmp_path / "broken.csv.gz").write_bytes(gzip.compress(text)[:200])
+    with pytest.raises(LogError, match=r"broken\.csv\.gz: a damaged gzip file"):
+        load(tmp_path / "broken.csv.gz", 7, cmap=column_map("franka"))
+
+
+def test_a_duplicated_column_name_is_refused(tmp_path):
+    path = write_franka(tmp_path / "d.csv")
+    lines = path.read_text().splitlines()
+    lines[0] = lines[0].replace("index,", "tau_J0,", 1)  # two columns called tau_J0
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(LogError, match="column name 'tau_J0' appears 2 times"):
+        load(path, 7, cmap=column_map("franka"))
+
+
+@pytest.mark.parametrize("value", ["nan", "-1", "0", "inf"])
+def test_max_gap_must_be_a_positive_finite_number(tmp_path, capsys, value):
+    path = write_franka(tmp_path / "g.csv")
+    args = ["score", "--log", str(path), "--format", "franka", "--robot", "panda", "--max-gap-s", value]
+    assert main(args) == 2
+    assert "--max-gap-s must lie in" in one_error_line(capsys)
+
+
+def test_out_into_a_missing_folder_is_refused_before_scoring(tmp_path, capsys, monkeypatch):
+    path = write_franka(tmp_path / "g.csv")
+
+    def never(*args, **kwargs):
+        raise AssertionError("scored although --out could not be written")
+
+    monkeypatch.setattr("bdob_gym.logs.scoring.score", never)
+    out = tmp_path / "missing" / "s.json"
+    assert (
+        main(["score", "--log", str(path), "--format", "franka", "--robot", "panda", "--out", str(out)]) == 2
+    )
+    assert (
+        "folder" in one_error_line(capsys) and "does not exist" in capsys.readouterr().err + "does not exist"
+    )
