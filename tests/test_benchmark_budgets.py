@@ -86,3 +86,16 @@ def test_a_suite_that_mixes_presets_is_ranked_on_realistic_with_ideal_beside(tmp
     text = (tmp_path / "leaderboard.md").read_text()
     assert "**Headline: `realistic` sensors**" in text and "### Upper bound: `ideal` sensors" in text
     assert {e["sensors"] for e in row["v1"]["by_sensors"]} == {"realistic", "ideal"}
+
+
+def test_the_version_0_table_follows_its_stated_order(smoke):
+    from bdob_gym.benchmark.report import _v0_key
+
+    table = report.write(smoke, plots=False)
+    text = (smoke / "leaderboard.md").read_text()
+    v0 = text[text.index("## Version 0 fields") :]
+    rows = [line.split(" | ") for line in v0.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    names = [r[1] for r in rows]
+    assert names == [r["detector"] for r in sorted(table, key=_v0_key)]
+    assert [r[0].strip("| ") for r in rows] == [str(i) for i in range(1, len(rows) + 1)]
+    assert "**us/step**" in text

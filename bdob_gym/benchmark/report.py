@@ -157,18 +157,21 @@ def summarize(rows: list[dict], detector: str, suite: str) -> dict:
     }
 
 
-def rank(table: list[dict]) -> list[dict]:
-    def key(row):
-        score = row["safety_score_v0"]
-        fa = row["false_alarms_per_hour"]
-        delay = row["delay_ms_median"]
-        return (
-            -(score if score is not None and math.isfinite(score) else -1.0),
-            fa if fa is not None and math.isfinite(fa) else math.inf,
-            delay if delay is not None and math.isfinite(delay) else math.inf,
-        )
+def _v0_key(row: dict) -> tuple:
+    """Version 0's order: safety_score_v0 (higher first), then fewer false alarms per hour, then a shorter
+    median delay."""
+    score = row.get("safety_score_v0")
+    fa = row.get("false_alarms_per_hour")
+    delay = row.get("delay_ms_median")
+    return (
+        -(score if score is not None and math.isfinite(score) else -1.0),
+        fa if fa is not None and math.isfinite(fa) else math.inf,
+        delay if delay is not None and math.isfinite(delay) else math.inf,
+    )
 
-    ordered = sorted(table, key=key)
+
+def rank(table: list[dict]) -> list[dict]:
+    ordered = sorted(table, key=_v0_key)
     for i, row in enumerate(ordered, 1):
         row["rank"] = i
     return ordered
@@ -367,7 +370,16 @@ def markdown(table: list[dict], title: str) -> str:
     if v1_rows:
         lines += _markdown_v1(v1_rows, table[0].get("v1") if table else None)
         lines += ["", "## Version 0 fields (all collisions, calibrated thresholds; for comparison)", ""]
-    lines += _table_lines(COLUMNS, [[_fmt(row.get(c)) for c in COLUMNS] for row in table])
+    # the version-0 table in its own stated order (a version-1 table is ranked otherwise)
+    v0 = sorted(table, key=_v0_key) if v1_rows else table
+    columns = ["v0 rank" if c == "rank" else c for c in COLUMNS] if v1_rows else COLUMNS
+    lines += _table_lines(
+        columns,
+        [
+            [str(i) if c == "rank" and v1_rows else _fmt(row.get(c)) for c in COLUMNS]
+            for i, row in enumerate(v0, 1)
+        ],
+    )
     lines += [
         "",
         "Version 0 ranking: by safety_score_v0 = detection_rate x (1 - iso_violation_rate), then fewer "
@@ -384,7 +396,10 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
         "the safety score (share of the quasi-static excess impulse above the ISO/TS 15066 limit that the "
         "stop removed). Brackets: 95 % intervals, bootstrap over physical robots and episodes. "
         "**Ranking** by detection rate at 10 false alarms per hour; `=` marks a row that the paired "
-        "bootstrap cannot separate from the row above (the interval of the difference holds 0).",
+        "bootstrap cannot separate from the row above (the interval of the difference holds 0). "
+        "**us/step**: the detector's offline replay cost per sample, microseconds (wall time of "
+        "`Detector.evaluate` over the episode's samples, nominal terms excluded, on the run's machine under "
+        "its load); `scripts/bench_detectors.py` measures the same quantity side by side in one run.",
         "",
     ]
     header = [
