@@ -138,3 +138,20 @@ def test_a_closed_pipe_ends_quietly():
     p.wait(timeout=300)
     assert "Broken pipe" not in err and "Traceback" not in err, err
     assert p.returncode == 141
+
+
+def test_a_folder_moved_to_another_clone_still_resumes(planar_run, tmp_path):
+    """The MJCF hashes are keyed by the robot's name and paths relative to its file, never by where the
+    clone lies: a catalogue arm's run folder resumes in another clone of the repository."""
+    suite, _, arm = planar_run
+    fingerprint = runner.suite_fingerprint(benchmark.make("smoke"))
+    assert fingerprint["mjcf_sha256"] == {
+        "planar2": {"planar2.xml": runner._file_sha256(robots.resolve("planar2").mjcf_path)}
+    }
+    moved = tmp_path / "elsewhere"
+    moved.mkdir()
+    shutil.copy(arm, moved / arm.name)
+    relocated = benchmark.make("smoke", robot=str(moved / arm.name))
+    assert list(runner.suite_fingerprint(relocated)["mjcf_sha256"].values()) == list(
+        runner.suite_fingerprint(suite)["mjcf_sha256"].values()
+    )

@@ -785,7 +785,12 @@ def suite_fingerprint(suite: Suite) -> dict:
             path = resolve(name).mjcf_path
         except ValueError:  # a backend's robot (robosuite's), not a bdob-gym arm
             continue
-        arms[name] = {str(f): _file_sha256(f) for f in _mjcf_files(Path(path))}
+        main = Path(path).resolve()
+        # keyed relative to the arm's own file, so that a folder moved to another clone still resumes
+        arms[name] = {
+            (f.name if f == main else os.path.relpath(f, main.parent)): _file_sha256(f)
+            for f in _mjcf_files(main)
+        }
     return {"scenarios_sha256": hashlib.sha256(text.encode()).hexdigest(), "mjcf_sha256": arms}
 
 
