@@ -302,6 +302,17 @@ def _budget_cell(row: dict, name: str, tag: str) -> str:
     return f"needs {_fmt(row.get(f'needs_hours_{tag}'))} h"
 
 
+def _resolvable_columns(
+    header: list[str], body: list[list[str]], rows: list[dict], budget_of: dict[int, str]
+) -> tuple[list[str], list[list[str]]]:
+    """``header`` and ``body`` without the budget columns (``budget_of``: column index -> budget tag) that
+    no row's free time resolves: such a column would say "needs N h" in every row (`_sample_notes` says it
+    once under the table)."""
+    drop = {i for i, tag in budget_of.items() if not any(r.get(f"resolvable_{tag}", True) for r in rows)}
+    keep = [i for i in range(len(header)) if i not in drop]
+    return [header[i] for i in keep], [[row[i] for i in keep] for row in body]
+
+
 def _false_alarm_cell(row: dict, tag: str) -> str:
     """False alarms per hour at a budget with their exact Poisson (Garwood) interval, and the count."""
     if not row.get(f"resolvable_{tag}", True):
@@ -415,6 +426,9 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
         "scale @1/h, @10/h",
         "us/step",
     ]
+    # the budgets some row's free time resolves (the others' columns are withheld, `_resolvable_columns`)
+    shown = [t for t in ("1fah", "10fah") if any(r.get(f"resolvable_{t}", True) for r in rows)] or ["10fah"]
+    header[9] = "scale " + ", ".join(f"@{t.replace('fah', '')}/h" for t in shown)
     body = []
     for r in rows:
         mark = "=" if r.get("tied_with_above") else ""
@@ -431,12 +445,16 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
                 _false_alarm_cell(r, "10fah"),
                 _fmt(r.get("pauc_10fah")),
                 _harm_cell(r),
-                f"{_fmt(r.get('scale_1fah'))}{'' if r.get('budget_met_1fah', True) else ' (not met)'}, "
-                f"{_fmt(r.get('scale_10fah'))}{'' if r.get('budget_met_10fah', True) else ' (not met)'}",
+                ", ".join(
+                    f"{_fmt(r.get(f'scale_{t}'))}{'' if r.get(f'budget_met_{t}', True) else ' (not met)'}"
+                    for t in shown
+                ),
                 _fmt(r.get("us_per_step")),
             ]
         )
-    lines += _table_lines(header, body)
+    lines += _table_lines(
+        *_resolvable_columns(header, body, rows, {2: "1fah", 3: "10fah", 5: "10fah", 6: "10fah"})
+    )
     lines += ["", *_sample_notes(rows)]
     if rows and rows[0].get("headline_sensors"):
         lines[0:0] = [
@@ -454,26 +472,29 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
             f"### Upper bound: `{UPPER_BOUND_SENSORS}` sensors (the same protocol, exact sensors)",
             "",
         ]
+        upper_header = [
+            "rank",
+            "detector",
+            "det. rate @1/h",
+            "det. rate @10/h",
+            "false alarms/h @10/h",
+            "delay ms @10/h",
+        ]
+        upper_body = [
+            [
+                f"{u['rank']}{'=' if u.get('tied_with_above') else ''}",
+                u["detector"],
+                _budget_cell(u, "detection_rate_at", "1fah"),
+                _budget_cell(u, "detection_rate_at", "10fah"),
+                _false_alarm_cell(u, "10fah"),
+                _budget_cell(u, "delay_ms_median_at", "10fah"),
+            ]
+            for u in upper
+        ]
         lines += _table_lines(
-            [
-                "rank",
-                "detector",
-                "det. rate @1/h",
-                "det. rate @10/h",
-                "false alarms/h @10/h",
-                "delay ms @10/h",
-            ],
-            [
-                [
-                    f"{u['rank']}{'=' if u.get('tied_with_above') else ''}",
-                    u["detector"],
-                    _budget_cell(u, "detection_rate_at", "1fah"),
-                    _budget_cell(u, "detection_rate_at", "10fah"),
-                    _false_alarm_cell(u, "10fah"),
-                    _budget_cell(u, "delay_ms_median_at", "10fah"),
-                ]
-                for u in upper
-            ],
+            *_resolvable_columns(
+                upper_header, upper_body, upper, {2: "1fah", 3: "10fah", 4: "10fah", 5: "10fah"}
+            )
         )
     if v1 is not None and v1.get("by_sensors"):
         lines += [
