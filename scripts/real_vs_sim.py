@@ -13,8 +13,8 @@ functions for both sides (`measure`):
   with U = 20 rad/s, evaluated on each stretch as the calibration evaluates it (valid samples only);
 - the thresholds calibrated on the free stretches of all 8 files (`scoring.calibrate_logs`);
 - the detection rate under the real-v0 protocol (leave one file out: `real._calibrated`, `real._score`,
-  `real._pool`), and per joint the share of touches during whose detection window (onset to end + 0.1 s,
-  at most 1 s) that joint's signal exceeded its threshold;
+  `bdob_gym.logs.scoring.pool`), and per joint the share of touches during whose detection window (onset
+  to end + 0.1 s, at most 1 s) that joint's signal exceeded its threshold;
 - the touches: per touch the joint torque at the row of largest |tau - tau_rest| in the label (tau_rest:
   the file's median over unlabelled rows), Franka's own estimate there, and the arm's deflection.
 
@@ -233,7 +233,7 @@ def measure(robot: Robot, logs_: list[Log], name: str) -> Measured:
             det.stop = rule
             h, k, mk = per_joint_hits(det, test)
             hits, n, masked = hits + h, n + k, masked + mk
-        out.pooled[label] = real._pool(label, rows, {})
+        out.pooled[label] = scoring.pool(rows, label)
         out.per_joint[label] = hits / n
         out.masked[label] = masked
     peaks = [touch_peaks(log) for log in logs_]

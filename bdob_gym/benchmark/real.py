@@ -26,10 +26,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from bdob_gym.benchmark import stats
 from bdob_gym.data import FRANKA_TOUCH as DATA
+from bdob_gym.logs.scoring import pool
 
 GUARD_S = 1.0
 U_GRID = (2.0, 5.0, 10.0, 20.0, 40.0)
@@ -114,34 +113,6 @@ def _choose_u(robot, calibration) -> float:
     return best[1]
 
 
-def _pool(name: str, rows: list[dict], extra: dict) -> dict:
-    n = sum(r["collisions"] for r in rows)
-    hits = sum(r["detected"] for r in rows)
-    free = sum(r["free_time_s"] for r in rows)
-    fa = sum(r["false_alarms"] for r in rows)
-    delays = [d for r in rows for d in r["delays_ms"]]
-    hours = free / 3600
-    return {
-        "detector": name,
-        "collisions": n,
-        "detected": hits,
-        "detection_rate": hits / n if n else None,
-        "detection_rate_ci": list(stats.clopper_pearson(hits, n)) if n else None,
-        "masked_or_missed": n - hits,
-        "false_alarms": fa,
-        "free_time_s": free,
-        "false_alarms_per_hour": fa / hours if hours else None,
-        "false_alarms_per_hour_ci": list(stats.garwood(fa, hours)) if hours else None,
-        "delay_ms_median": float(np.median(delays)) if delays else None,
-        "delay_ms_p95": float(np.percentile(delays, 95)) if delays else None,
-        "fault_stops": sum(r["fault_stops"] for r in rows),
-        "fault_time_s": sum(r["fault_time_s"] for r in rows),
-        "alarm_time_s": sum(r["alarm_time_s"] for r in rows),
-        "duration_s": sum(r["duration_s"] for r in rows),
-        **extra,
-    }
-
-
 def run(suite: RealSuite, detectors: list[str], out: str | Path, *, progress: bool = True) -> list[dict]:
     """Score ``detectors`` (and the vendor rows, and ``bdob (U chosen)``) on ``suite``; writes
     ``real.json`` and ``real.md`` into ``out`` and returns the pooled rows (one per robot and detector)."""
@@ -171,7 +142,7 @@ def run(suite: RealSuite, detectors: list[str], out: str | Path, *, progress: bo
             extra = {"robot": robot_name}
             if chosen:
                 extra["U_chosen"] = chosen
-            rows.append(_pool(spec, per_log, extra))
+            rows.append(pool(per_log, spec) | extra)
             if progress:
                 r = rows[-1]
                 print(f"{robot_name:>12} {spec:<32} {r['detected']}/{r['collisions']} FA {r['false_alarms']}")

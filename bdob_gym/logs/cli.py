@@ -293,42 +293,6 @@ def _calibrate(args, robot, logs: list[Log]) -> int:
     return 0
 
 
-def _pool(rows: list[dict]) -> dict:
-    """Pooled figures of one detector over several logs (counts and times summed, delays pooled)."""
-    from bdob_gym.benchmark import stats
-
-    first = rows[0]
-    n = sum(r["collisions"] for r in rows)
-    hits = sum(r["detected"] for r in rows)
-    free = sum(r["free_time_s"] for r in rows)
-    fa = sum(r["false_alarms"] for r in rows)
-    delays = [d for r in rows for d in r["delays_ms"]]
-    hours = free / 3600
-    out = {
-        "detector": first["detector"],
-        "logs": len(rows),
-        "collisions": n,
-        "detected": hits,
-        "fault_stopped": sum(r["fault_stopped"] for r in rows),
-        "missed": n - hits,
-        "detection_rate": hits / n if n else None,
-        "detection_rate_ci": list(stats.clopper_pearson(hits, n)) if n else None,
-        "false_alarms": fa,
-        "free_time_s": free,
-        "false_alarms_per_hour": fa / hours if hours else None,
-        "false_alarms_per_hour_ci": list(stats.garwood(fa, hours)) if hours else None,
-        "delay_ms_median": float(np.median(delays)) if delays else None,
-        "delay_ms_p95": float(np.percentile(delays, 95)) if delays else None,
-        "interaction_stops": sum(r["interaction_stops"] for r in rows),
-        "fault_stops": sum(r["fault_stops"] for r in rows),
-        "fault_time_s": sum(r["fault_time_s"] for r in rows),
-        "alarm_time_s": sum(r["alarm_time_s"] for r in rows),
-        "duration_s": sum(r["duration_s"] for r in rows),
-        "thresholds": first["thresholds"],
-    }
-    return out
-
-
 def _score(args, robot, logs: list[Log]) -> int:
     from bdob_gym.detectors.base import StopRule
 
@@ -400,7 +364,7 @@ def _score(args, robot, logs: list[Log]) -> int:
                         "class": "bdob_gym.logs.vendor:VendorEstimate",
                     }
         per_log.append({"log": str(log.path), "time_line": log.time_line.to_dict(), "results": rows})
-    pooled = [_pool(rows) for rows in table.values()]
+    pooled = [scoring.pool(rows) for rows in table.values()]
     if given is None:
         for row in pooled:
             row["false_alarms_per_hour"] = row["false_alarms_per_hour_ci"] = None

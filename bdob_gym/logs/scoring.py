@@ -396,3 +396,37 @@ def vendor_rows(robot: Robot, given: StopRule | None) -> list[VendorEstimate]:
     if robot.dof == 7:
         out.append(VendorEstimate.franka_defaults(robot.dof))
     return out
+
+
+def pool(rows: list[dict], name: str | None = None) -> dict:
+    """Pooled figures of one detector over several logs' `score` rows (counts and times summed, delays
+    pooled), with the same exact intervals; ``name`` names the row (default: the first row's)."""
+    first = rows[0]
+    n = sum(r["collisions"] for r in rows)
+    hits = sum(r["detected"] for r in rows)
+    free = sum(r["free_time_s"] for r in rows)
+    fa = sum(r["false_alarms"] for r in rows)
+    delays = [d for r in rows for d in r["delays_ms"]]
+    hours = free / 3600
+    return {
+        "detector": name or first["detector"],
+        "logs": len(rows),
+        "collisions": n,
+        "detected": hits,
+        "fault_stopped": sum(r["fault_stopped"] for r in rows),
+        "missed": n - hits,
+        "detection_rate": hits / n if n else None,
+        "detection_rate_ci": list(stats.clopper_pearson(hits, n)) if n else None,
+        "false_alarms": fa,
+        "free_time_s": free,
+        "false_alarms_per_hour": fa / hours if hours else None,
+        "false_alarms_per_hour_ci": list(stats.garwood(fa, hours)) if hours else None,
+        "delay_ms_median": float(np.median(delays)) if delays else None,
+        "delay_ms_p95": float(np.percentile(delays, 95)) if delays else None,
+        "interaction_stops": sum(r["interaction_stops"] for r in rows),
+        "fault_stops": sum(r["fault_stops"] for r in rows),
+        "fault_time_s": sum(r["fault_time_s"] for r in rows),
+        "alarm_time_s": sum(r["alarm_time_s"] for r in rows),
+        "duration_s": sum(r["duration_s"] for r in rows),
+        "thresholds": first["thresholds"],
+    }
