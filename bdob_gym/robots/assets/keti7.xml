@@ -1,5 +1,6 @@
 <!--
-keti7: the 7-DOF roll-pitch arm of Jung et al. 2014, section 4.2 (experiment case), after SPEC section 4.
+keti7: the 7-DOF roll-pitch arm of Jung et al. 2014, section 4.2 (experiment case). The paper gives its axes, segment
+lengths and total mass; the rest is stated here, and this comment is its reference.
 
 Axes from the base: roll-pitch-roll-pitch-roll-pitch-roll (roll = about the link's long axis z, pitch = about y);
 the arm stands straight up at q = 0. Segment lengths from the base (mm): 36 + 78 (base, fixed, to joint 1),
