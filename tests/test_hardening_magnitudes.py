@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from bdob_gym import detectors
-from bdob_gym.detectors.base import DT_MIN_S, Q_SLACK_RAD
+from bdob_gym.detectors.base import Q_SLACK_RAD
 from bdob_gym.truth import Recording
 
 
@@ -59,7 +59,11 @@ def test_a_picosecond_step_is_a_fault_not_a_collision(name):
     for k in range(1, 101):
         out = det.update(t[k], rec.q[k], rec.dq[k], rec.tau[k], rec.tau_cmd[k])
     assert out.alarm and out.fault is not None and "dt_min" in out.fault
-    assert DT_MIN_S == 1e-6
+    # a step just above dt_min is a sample, not a fault
+    t_ok = rec.t.copy()
+    t_ok[100:] -= t_ok[100] - t_ok[99] - 2 * DT_MIN_S
+    ok = det.evaluate(Recording(t=t_ok, q=rec.q, dq=rec.dq, tau=rec.tau, tau_cmd=rec.tau_cmd))
+    assert "dt_min" not in ok.fault[100]
 
 
 @pytest.mark.parametrize("name", ["rob", "bdob", "torque_threshold"])

@@ -471,6 +471,5 @@ def test_out_into_a_missing_folder_is_refused_before_scoring(tmp_path, capsys, m
     assert (
         main(["score", "--log", str(path), "--format", "franka", "--robot", "panda", "--out", str(out)]) == 2
     )
-    assert (
-        "folder" in one_error_line(capsys) and "does not exist" in capsys.readouterr().err + "does not exist"
-    )
+    line = one_error_line(capsys)
+    assert "folder" in line and "missing" in line and "does not exist" in line

@@ -43,7 +43,7 @@ except ImportError:  # Python 3.10
     import tomli as tomllib
 
 
-from bdob_gym.logs.errors import LogError
+from bdob_gym.logs.errors import LogError, read_small_text
 
 _FORMATS = Path(__file__).parent / "formats"
 DELIMITERS = (",", ";", "\t", " ")
@@ -226,15 +226,9 @@ def parse_map(data: dict, name: str) -> ColumnMap:
 
 def load_map(path: str | Path) -> ColumnMap:
     """Read a TOML column map; one line naming the file on any problem."""
-    path = Path(path)
-    if not path.is_file():
-        raise LogError(f"column map {str(path)!r} does not exist")
-    if path.stat().st_size > 1_000_000:
-        raise LogError(f"column map {path}: larger than 1 MB, not a column map")
+    text = read_small_text(path, "column map", 1_000_000)
     try:
-        data = tomllib.loads(path.read_bytes().decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise LogError(f"column map {path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        data = tomllib.loads(text)
     except (tomllib.TOMLDecodeError, RecursionError) as exc:
         raise LogError(f"column map {path}: not TOML ({exc})") from None
     return parse_map(data, str(path))

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from bdob_gym.logs.errors import LogError
+from bdob_gym.logs.errors import LogError, read_small_text
 
 FORMAT = "bdob-gym thresholds"
 VERSION = 1
@@ -93,14 +93,9 @@ def read(path: str | Path, dof: int) -> dict[str, dict]:
     """{detector: {"thresholds": array (n,), "overrides": {...}}} from any of the forms the module
     docstring lists; one line naming the file on any problem."""
     path = Path(path)
-    if not path.is_file():
-        raise LogError(f"thresholds file {str(path)!r} does not exist")
-    if path.stat().st_size > _MAX_BYTES:
-        raise LogError(f"{path}: larger than {_MAX_BYTES // 1_000_000} MB, not a thresholds file")
+    text = read_small_text(path, "thresholds file", _MAX_BYTES)
     try:
-        given = json.loads(path.read_bytes().decode("utf-8-sig"))
-    except UnicodeDecodeError as exc:
-        raise LogError(f"{path}: not UTF-8 text ({exc.reason})") from None
+        given = json.loads(text)
     except (json.JSONDecodeError, RecursionError) as exc:
         raise LogError(f"{path}: not JSON ({exc})") from None
     entries: dict[str, Any]
