@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from bdob_gym import detectors
-from bdob_gym.detectors.base import Q_SLACK_RAD
+from bdob_gym.detectors.base import DT_MIN_S, Q_SLACK_RAD
 from bdob_gym.truth import Recording
 
 
