@@ -324,6 +324,16 @@ class Sensors:
             faults.append(Fault(kind, channel, joint, float(t), duration, float(magnitude)))
         return tuple(faults)
 
+    def fault_spans(self) -> tuple[tuple[str, str, float, float], ...]:
+        """Ground truth of this episode's injected faults: (kind, channel, first, end) per fault that acts
+        on some sample, in s (sample k at t = k dt; ``end`` = the last such sample + dt), in schedule
+        order."""
+        return tuple(
+            (f.kind, f.channel, float(a * self.dt), float(b * self.dt))
+            for f, (a, b) in zip(self.faults, self._windows, strict=True)
+            if b > a
+        )
+
     def _fault_windows(self) -> np.ndarray:
         """Per fault, the samples [a, b) (sample k at t = k dt) on which `_inject` does more than add a
         settled drift's constant: the fault acts (`_acts`), or a drift ramps. The same float tests as

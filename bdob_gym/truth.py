@@ -96,6 +96,9 @@ class Episode:
     sensor_fault: np.ndarray  # (T,) bool: a sensor fault acts at the sample
     stop_time: float | None
     tau_ext: np.ndarray | None = None
+    faults: tuple[tuple[str, str, float, float], ...] = ()
+    """The injected sensor faults: (kind, channel, first, end) in s (`bdob_gym.sensors.Sensors.
+    fault_spans`)."""
 
 
 __all__ = ["Contact", "Episode", "Recording"]

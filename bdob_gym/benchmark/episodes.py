@@ -196,6 +196,7 @@ class _Recorder:
             sensor_fault=self.fault[:end],
             stop_time=stop_time,
             tau_ext=self.tau_ext[:end],
+            faults=tuple(f for f in self.env.sim.sensors.fault_spans() if f[2] <= self.t[end - 1]),
         )
 
 

@@ -102,6 +102,8 @@ class Match:
     """Time with a reported sensor fault, s."""
     consequence_stops: int = 0
     """Alarm events inside a contact's consequence (a joint limit it pushed the arm into)."""
+    false_alarm_times: tuple[float, ...] = ()
+    """The time each false alarm began, s (to tell, for instance, those that began in a sensor fault)."""
 
 
 def is_base(contact) -> bool:
@@ -120,8 +122,11 @@ def is_observable(contact) -> bool:
 
 def alarm_runs(alarm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """First and last sample index of every run of consecutive alarm samples."""
-    edges = np.diff(np.concatenate([[0], alarm.astype(np.int8), [0]]))
-    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    on = np.flatnonzero(alarm)
+    if not len(on):
+        return on, on
+    gap = np.diff(on) != 1
+    return on[np.concatenate([[True], gap])], on[np.concatenate([gap, [True]])]
 
 
 def alarm_events(t: np.ndarray, alarm: np.ndarray) -> np.ndarray:
@@ -194,10 +199,12 @@ def match(
     *,
     tolerance_s: float = 0.0,
     consequences: Sequence[tuple[float, float]] = (),
+    _free: tuple | None = None,
 ) -> Match:
     """Score ``alarm`` (T,) against ``contacts``; ``fault`` (T,) marks samples the detector reported as
     sensor faults. Per-collision results cover every collision (base ones too: the caller leaves those
-    out of the rates). ``tolerance_s``: see the module docstring."""
+    out of the rates). ``tolerance_s``: see the module docstring. (``_free``: `_free_time` of the same
+    arguments, which `sweep` computes once for all its scales.)"""
     alarm = np.asarray(alarm, dtype=bool)
     fault = np.asarray(fault, dtype=bool)
     starts, ends = alarm_runs(alarm)
@@ -228,27 +235,20 @@ def match(
     windows = [(*span(c, tolerance_s), c.collision) for c in contacts]
     false_times = []
     for k in sorted(events):
-        tk = t[k]
-        if fault[k]:
+        kind = _event_kind(float(t[k]), bool(fault[k]), windows, consequences)
+        if kind == "fault":
             fault_stops += 1
-            continue
-        hit = [collision for lo, hi, collision in windows if lo - _EPS <= tk <= hi + _EPS]
-        if any(hit):
-            continue
-        if hit:
+        elif kind == "interaction":
             interaction_stops += 1
-            continue
-        if any(lo - _EPS <= tk <= hi + _EPS for lo, hi in consequences):
+        elif kind == "consequence":
             consequence_stops += 1
-            continue
-        false_alarms += 1
-        false_times.append(tk)
-    free = np.ones(len(t), dtype=bool)
-    for lo, hi in [(lo, hi) for lo, hi, _ in windows] + list(consequences):
-        free &= ~((t >= lo) & (t <= hi))
-    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-    step = _step_s(t)
-    free_windows, false_windows = _roc_windows(t, free, false_times)
+        elif kind == "false":
+            false_alarms += 1
+            false_times.append(float(t[k]))
+    _, free_time_s, step, roc = (
+        _free if _free is not None else _free_time(t, contacts, tolerance_s, consequences)
+    )
+    free_windows, false_windows = _roc_windows(roc, false_times)
     return Match(
         detected=tuple(detected),
         masked=tuple(masked),
@@ -257,7 +257,7 @@ def match(
         fault_stops=fault_stops,
         interaction_stops=interaction_stops,
         interactions=sum(not c.collision for c in contacts),
-        free_time_s=float(free.sum() * dt),
+        free_time_s=free_time_s,
         free_windows=free_windows,
         false_windows=false_windows,
         first_alarm=int(starts[0]) if len(starts) else None,
@@ -265,7 +265,55 @@ def match(
         alarm_time_s=float(step[alarm].sum()),
         fault_time_s=float(step[fault].sum()),
         consequence_stops=consequence_stops,
+        false_alarm_times=tuple(float(x) for x in false_times),
     )
+
+
+def free_samples(t: np.ndarray, contacts, consequences=(), tolerance_s: float = 0.0) -> np.ndarray:
+    """(T,) bool: the collision-free samples (outside every contact's span and every consequence)."""
+    return _free_time(t, contacts, tolerance_s, consequences)[0]
+
+
+def _free_time(
+    t: np.ndarray, contacts, tolerance_s: float, consequences
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """Collision-free samples (outside every contact's span and every consequence), their time (s), and
+    the time each sample stands for."""
+    free = np.ones(len(t), dtype=bool)
+    for lo, hi in [span(c, tolerance_s) for c in contacts] + list(consequences):
+        free &= ~((t >= lo) & (t <= hi))
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    return free, float(free.sum() * dt), _step_s(t), _roc_grid(t, free)
+
+
+EVENT_KINDS = ("fault", "collision", "interaction", "consequence", "false")
+
+
+def event_kind(
+    time_s: float,
+    fault: bool,
+    contacts: Sequence[ContactLabel],
+    consequences: Sequence[tuple[float, float]] = (),
+    tolerance_s: float = 0.0,
+) -> str:
+    """How an alarm event that began at ``time_s`` is classified (the module docstring's rule), one of
+    ``EVENT_KINDS``: a fault stop, inside a collision's span, inside an intended contact's span, inside a
+    contact's consequence, or false. ``fault``: the detector reported a sensor fault at that sample."""
+    windows = [(*span(c, tolerance_s), c.collision) for c in contacts]
+    return _event_kind(time_s, fault, windows, consequences)
+
+
+def _event_kind(time_s: float, fault: bool, windows, consequences) -> str:
+    if fault:
+        return "fault"
+    hit = [collision for lo, hi, collision in windows if lo - _EPS <= time_s <= hi + _EPS]
+    if any(hit):
+        return "collision"
+    if hit:
+        return "interaction"
+    if any(lo - _EPS <= time_s <= hi + _EPS for lo, hi in consequences):
+        return "consequence"
+    return "false"
 
 
 def _after_other_touch(t, ends, r: int, i: int, onsets, spans, onset: float) -> bool:
@@ -288,16 +336,23 @@ def _alarm_on_at(t: np.ndarray, alarm: np.ndarray, onset: float) -> bool:
     return bool(k >= 0 and alarm[k])
 
 
-def _roc_windows(t: np.ndarray, free: np.ndarray, false_times: list[float]) -> tuple[int, int]:
-    """Version 0's false-positive windows: ``ROC_WINDOW_S`` windows mostly collision-free, and those
-    holding a false alarm."""
+def _roc_grid(t: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Version 0's ``ROC_WINDOW_S`` windows: their edges and which are mostly collision-free."""
     if len(t) < 2:
-        return 0, 0
+        return None
     edges = np.arange(t[0], t[-1] + ROC_WINDOW_S, ROC_WINDOW_S)
     index = np.searchsorted(edges, t, side="right") - 1
     counts = np.bincount(index, minlength=len(edges))
     free_counts = np.bincount(index, weights=free, minlength=len(edges))
-    free_window = (counts > 0) & (free_counts > 0.5 * counts)
+    return edges, (counts > 0) & (free_counts > 0.5 * counts)
+
+
+def _roc_windows(roc, false_times: list[float]) -> tuple[int, int]:
+    """Version 0's false-positive windows: ``ROC_WINDOW_S`` windows mostly collision-free, and those
+    holding a false alarm."""
+    if roc is None:
+        return 0, 0
+    edges, free_window = roc
     false_index = set((np.searchsorted(edges, false_times, side="right") - 1).tolist())
     free_windows = int(free_window[:-1].sum())
     false_windows = sum(1 for i in false_index if 0 <= i < len(edges) - 1 and free_window[i])
@@ -314,4 +369,8 @@ def sweep(
 ) -> list[Match]:
     """`match` at every threshold scale: the alarm at scale s is ``ratio > s`` or a reported fault, with
     ``ratio`` (T,) = max_i |y_i| / threshold_i (the stop rule without debounce)."""
-    return [match(t, (ratio > s) | fault, fault, contacts, consequences=consequences) for s in scales]
+    fault = np.asarray(fault, dtype=bool)
+    free = _free_time(t, contacts, 0.0, consequences)
+    return [
+        match(t, (ratio > s) | fault, fault, contacts, consequences=consequences, _free=free) for s in scales
+    ]

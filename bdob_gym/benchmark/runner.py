@@ -51,11 +51,17 @@ CALIBRATION_FLOOR = 1e-3
 FAULT_TAIL_S = 3.0
 """Time after an injected sensor fault during which calibration ignores the signal, s: the filters settle
 (BdDOB's high-pass corner at standstill, U = 2 rad/s, decays by e^-6 in 3 s)."""
-SCALES = tuple(float(2.0 ** (k / 4)) for k in range(-4, 13))
-"""Threshold scales of the trade-off curve: 0.5x to 8x the calibrated thresholds in steps of 2^(1/4)."""
+SCALES = tuple(float(2.0 ** (k / 8)) for k in range(-8, 49))
+"""Threshold scales of the trade-off curve and of the operating points: 0.5x to 64x the calibrated
+thresholds in steps of 2^(1/8) (9 %). The operating point of a budget is the smallest of them that meets
+it on validation (`bdob_gym.benchmark.scoring`); ``free_ratio_max`` in each row says which scale would
+silence an episode's collision-free motion altogether, so that a budget that 64x does not meet is shown
+with the scale it needs."""
 ROC_SCALES = (0.5, 0.71, 1.0, 1.41, 2.0, 2.83, 4.0)
 """Version 0's ROC scales (rounded members of ``SCALES``)."""
 EPISODES_FILE = "episodes.jsonl"
+CLOSED_FILE = "closed.jsonl"
+"""Closed loops at the operating point (suites with a ``stop_budget``): one line per (episode, detector)."""
 QUASI_STATIC = ("push", "clamp")
 FORCE_AFTER_S = 0.5
 """The harm metrics' force "0.5 s after detection" (a clamp the reaction has had time to release), s."""
@@ -371,7 +377,7 @@ def _scores(row: dict) -> dict:
 def _may_need_closed_loop(scenario: Scenario, rule: str) -> bool:
     """Whether `_needs_closed_loop` can hold for ``scenario`` whatever its collisions: then its open loop
     is recorded with snapshots to branch from (`episodes.Branching`)."""
-    if backends.name_of(scenario.task) is not None or scenario.contacts == "off":
+    if backends.name_of(scenario.task) is not None or scenario.contacts == "off" or rule == "none":
         return False
     return rule == "all" or scenario.split == "test"
 
@@ -384,6 +390,8 @@ def _needs_closed_loop(scenario: Scenario, collisions: list, rule: str) -> bool:
     ``"source": "open loop"``."""
     if rule == "all":
         return True
+    if rule == "none":  # a suite with a stop budget: its closed loops come after validation (`closed_at`)
+        return False
     return scenario.split == "test" and any(c.kind in QUASI_STATIC for c in collisions)
 
 
@@ -428,6 +436,8 @@ def _replay(det, recorded: episodes.Episode, terms, thresholds: np.ndarray, robo
     sweep = matching.sweep(rec.t, ratio, fault, recorded.contacts, SCALES, consequences)
     scored = sweep[SCALES.index(1.0)]
     collisions = [c for c in recorded.contacts if c.collision]
+    injected = getattr(recorded, "faults", ())
+    free = matching.free_samples(rec.t, recorded.contacts, consequences) & ~fault
     roc = {
         str(r): {
             "detected": int(sum(m.detected)),
@@ -437,14 +447,22 @@ def _replay(det, recorded: episodes.Episode, terms, thresholds: np.ndarray, robo
         }
         for r, m in zip(ROC_SCALES, (sweep[SCALES.index(_nearest(r))] for r in ROC_SCALES), strict=True)
     }
-    return {
+    out = {
         "thresholds": np.asarray(thresholds).tolist(),
         "collisions": [
-            {**_contact_row(c, np.asarray(thresholds)), "detected": d, "masked": m, "delay_ms": delay}
-            for c, d, m, delay in zip(
-                collisions, scored.detected, scored.masked, scored.delay_ms, strict=True
+            {
+                **_contact_row(c, np.asarray(thresholds)),
+                "detected": d,
+                "masked": m,
+                "delay_ms": delay,
+                "fault_stopped": fs,
+                "during_fault": _in_fault(c.onset, injected) is not None,
+            }
+            for c, d, m, delay, fs in zip(
+                collisions, scored.detected, scored.masked, scored.delay_ms, scored.fault_stopped, strict=True
             )
         ],
+        "free_ratio_max": float(ratio[free].max()) if free.any() else 0.0,
         "false_alarms": scored.false_alarms,
         "consequence_stops": scored.consequence_stops,
         "limit_consequence_s": float(sum(hi - lo for lo, hi in consequences)),
@@ -466,6 +484,53 @@ def _replay(det, recorded: episodes.Episode, terms, thresholds: np.ndarray, robo
         },
         "first_alarm": scored.first_alarm,
     }
+    if injected:
+        out["faults"] = _fault_flags(injected, rec.t, fault)
+        out["sweep"]["false_alarms_in_fault"] = [_by_fault_kind(m.false_alarm_times, injected) for m in sweep]
+    return out
+
+
+FAULT_FLAG_S = 0.1
+"""A fault report up to this long after an injected fault's last sample still flags that fault, s."""
+
+
+def _in_fault(time_s: float, injected) -> str | None:
+    """The kind of the first injected fault whose window (its samples and ``FAULT_TAIL_S`` after, while
+    the filters settle) holds ``time_s``; None outside every one."""
+    for kind, _, first, end in injected:
+        if first - 1e-9 <= time_s <= end + FAULT_TAIL_S:
+            return kind
+    return None
+
+
+def _by_fault_kind(times, injected) -> dict[str, int]:
+    """False alarms that began in an injected fault's window, counted by its kind (`_in_fault`)."""
+    out: dict[str, int] = {}
+    for time_s in times:
+        kind = _in_fault(time_s, injected)
+        if kind is not None:
+            out[kind] = out.get(kind, 0) + 1
+    return out
+
+
+def _fault_flags(injected, t: np.ndarray, fault: np.ndarray) -> list[dict]:
+    """Per injected fault: whether the detector reported a sensor fault from its first sample to
+    ``FAULT_FLAG_S`` after its end, and the delay from its first sample to that report (ms)."""
+    out = []
+    for kind, channel, first, end in injected:
+        lo, hi = np.searchsorted(t, [first - 1e-9, end + FAULT_FLAG_S + 1e-9])
+        hits = np.flatnonzero(fault[lo:hi])
+        out.append(
+            {
+                "kind": kind,
+                "channel": channel,
+                "start": first,
+                "end": end,
+                "flagged": bool(len(hits)),
+                "flag_delay_ms": float((t[lo + hits[0]] - first) * 1e3) if len(hits) else None,
+            }
+        )
+    return out
 
 
 def _nearest(scale: float) -> float:
@@ -553,6 +618,76 @@ def _series_after(contact, t_query: float) -> float | None:
     return float(force.max()) if len(force) else 0.0
 
 
+def closed_at(
+    scenario: Scenario,
+    detector_names: list[str],
+    calibration: dict,
+    scales: dict[str, float],
+    reactions: tuple[str, ...] = (),
+) -> list[dict]:
+    """The closed loops of ``scenario`` at the operating points ``scales`` (detector -> threshold scale,
+    chosen on validation: `scoring.stop_scales`): each detector stops the arm at its first alarm with its
+    calibrated thresholds times its scale, under the default reaction and each of ``reactions``. One row
+    per detector: ``{"key", "detector", "scale", "closed", "reactions"}``, the fields of `score_scenario`'s
+    ``closed`` and ``reactions``, plus the stop's kind (`matching.event_kind`): a stop that is not a
+    collision's alarm earns no credit for the harm after it (`scoring.harm`)."""
+    branching = episodes.Branching(scenario)
+    try:
+        recorded = branching.episode
+        robot, nominal = episodes.robot_and_nominal(scenario)
+        rec = recorded.recording
+        terms = nominal.terms_batch(rec.q, rec.dq)
+        consequences = matching.limit_consequences(rec.t, rec.q, robot.q_min, robot.q_max, recorded.contacts)
+        collisions = [c for c in recorded.contacts if c.collision]
+
+        def make(name: str):
+            th = np.array(calibration["thresholds"][name]) * scales[name]
+            return detectors.make(name, robot, nominal=nominal, stop=StopRule(thresholds=th))
+
+        first_alarm, delays, kinds = {}, {}, {}
+        for name in detector_names:
+            det = make(name)
+            result = det.evaluate(rec, terms)
+            fault = result.fault != ""
+            th = np.asarray(det.stop.thresholds, dtype=float)
+            with np.errstate(invalid="ignore"):
+                ratio = np.max(np.abs(np.where(np.isfinite(result.signal), result.signal, 0.0)) / th, axis=1)
+            m = matching.match(
+                rec.t, (ratio > 1.0) | fault, fault, recorded.contacts, consequences=consequences
+            )
+            first_alarm[name] = m.first_alarm
+            delays[name] = [{"delay_ms": d} for d in m.delay_ms]
+            kinds[name] = (
+                None
+                if m.first_alarm is None
+                else matching.event_kind(
+                    float(rec.t[m.first_alarm]), bool(fault[m.first_alarm]), recorded.contacts, consequences
+                )
+            )
+        stopped = {n: k for n, k in first_alarm.items() if k is not None}
+        by_reaction = {DEFAULT_REACTION: branching.closed_loops(stopped) if stopped else {}}
+        for reaction in reactions:
+            if reaction not in by_reaction:
+                by_reaction[reaction] = branching.closed_loops(stopped, reaction, make) if stopped else {}
+        rows = []
+        for name in detector_names:
+            row = {"key": scenario.key, "detector": name, "scale": scales[name], "stop_kind": kinds[name]}
+            for reaction, episodes_of in by_reaction.items():
+                episode = episodes_of.get(name, recorded)
+                entry = _closed(episode, collisions, delays[name], rec.t, first_alarm[name])
+                entry["stop_kind"] = kinds[name]
+                if episode is recorded:
+                    entry["source"] = "open loop"
+                if reaction == DEFAULT_REACTION:
+                    row["closed"] = entry
+                if reaction in reactions:
+                    row.setdefault("reactions", {})[reaction] = entry
+            rows.append(row)
+        return rows
+    finally:
+        branching.close()
+
+
 # -- executors --
 class LocalExecutor:
     """Run units in ``workers`` processes (1: in this process)."""
@@ -617,7 +752,7 @@ def run(
         raise ValueError("detectors is empty")
     for name in detector_names:
         detectors.detector_class(name)  # unknown names fail now, with the list of known ones
-    reactions = tuple(reactions)
+    reactions = tuple(dict.fromkeys((*suite.reactions, *reactions)))
     for name in reactions:
         reactions_mod.reaction_class(name)  # likewise
     if reactions and any(backends.name_of(s.task) is not None for s in suite.tests):
@@ -693,7 +828,8 @@ def _run_locked(
                 "version": suite.version,
                 "description": suite.description,
                 "detectors": detector_names,
-                "closed_loop": suite.closed_loop,
+                "closed_loop": "none" if suite.stop_budget is not None else suite.closed_loop,
+                "stop_budget": suite.stop_budget,
                 "reactions": list(reactions),
                 "fingerprint": fingerprint,
             },
@@ -705,8 +841,11 @@ def _run_locked(
     calibration = suite.calibration()
     thresholds: dict[str, dict] = {}
     todo = []
+    names_of = {
+        key: suite.detectors_for(scenarios[0], detector_names) for key, scenarios in calibration.items()
+    }
     for key, scenarios in calibration.items():
-        path = calibration_path(out, key, detector_names)
+        path = calibration_path(out, key, names_of[key])
         if path.exists():
             try:
                 thresholds[key] = json.loads(path.read_text())
@@ -716,24 +855,25 @@ def _run_locked(
                     "calibrate that robot again"
                 ) from None
         else:
-            todo.append((key, scenarios, detector_names))
+            todo.append((key, scenarios, names_of[key]))
     with bar(total=len(todo), desc="calibrate", unit="key") as pbar:
 
         def keep(result: dict) -> None:
-            write_atomic(calibration_path(out, result["key"], detector_names), json.dumps(result, indent=1))
+            write_atomic(
+                calibration_path(out, result["key"], names_of[result["key"]]), json.dumps(result, indent=1)
+            )
             thresholds[result["key"]] = result
             pbar.update(1)
 
         executor.map(calibrate_key, todo, keep)
     # 2-4. test episodes
     done = {(row["key"], row["detector"]) for row in read_lines(episodes_path, repair=True)}
+    rule = "none" if suite.stop_budget is not None else suite.closed_loop
     jobs = []
     for scenario in suite.tests:
-        missing = [d for d in detector_names if (scenario.key, d) not in done]
+        missing = [d for d in suite.detectors_for(scenario, detector_names) if (scenario.key, d) not in done]
         if missing:
-            jobs.append(
-                (scenario, missing, thresholds[scenario.calibration_key], suite.closed_loop, None, reactions)
-            )
+            jobs.append((scenario, missing, thresholds[scenario.calibration_key], rule, None, reactions))
     with bar(total=len(jobs), desc="score", unit="episode") as pbar:
 
         def store(rows: list[dict]) -> None:
@@ -743,7 +883,67 @@ def _run_locked(
             pbar.update(1)
 
         executor.map(score_scenario, jobs, store)
-    return read_lines(episodes_path)
+    if suite.stop_budget is not None:
+        _close_at_operating_points(suite, out, thresholds, executor, bar, reactions)
+    return load_rows(out)
+
+
+def _close_at_operating_points(
+    suite: Suite, out: Path, thresholds: dict[str, dict], executor, bar, reactions: tuple[str, ...]
+) -> None:
+    """Step 4 of a suite with a stop budget: choose each detector's scale on the validation episodes of
+    each sensor preset (`scoring.stop_scales`), then run the test episodes that need a closed loop
+    (`_needs_closed_loop` under the suite's rule) at it (`closed_at`), into ``CLOSED_FILE``."""
+    from bdob_gym.benchmark import scoring
+
+    rows = read_lines(out / EPISODES_FILE)
+    scales = scoring.stop_scales(rows, suite.stop_budget)
+    closed_path = out / CLOSED_FILE
+    done = {(r["key"], r["detector"], r["scale"]) for r in read_lines(closed_path, repair=True)}
+    by_key: dict[str, list[dict]] = {}
+    for row in rows:
+        if row["status"] == "ok":
+            by_key.setdefault(row["key"], []).append(row)
+    jobs = []
+    for scenario in suite.tests:
+        stored = by_key.get(scenario.key, [])
+        if scenario.split != "test" or not stored:
+            continue
+        kinds = [c["kind"] for c in stored[0]["collisions"]]
+        if not kinds or (suite.closed_loop == "quasi_static" and not set(kinds) & set(QUASI_STATIC)):
+            continue
+        names = [r["detector"] for r in stored if (scenario.sensors, r["detector"]) in scales]
+        at = {n: scales[(scenario.sensors, n)] for n in names}
+        missing = [n for n in names if (scenario.key, n, at[n]) not in done]
+        if missing:
+            jobs.append((scenario, missing, thresholds[scenario.calibration_key], at, reactions))
+    with bar(total=len(jobs), desc="closed loop", unit="episode") as pbar:
+
+        def store(result: list[dict]) -> None:
+            append_lines(closed_path, result)
+            pbar.update(1)
+
+        executor.map(closed_at, jobs, store)
+
+
+def load_rows(out: Path | str) -> list[dict]:
+    """A run's result rows, with the closed loops at the operating point (``CLOSED_FILE``) in place of
+    the open-loop placeholders of a suite with a stop budget (the last line per episode and detector
+    wins: a resumed run whose chosen scale changed appends new ones)."""
+    out = Path(out)
+    rows = read_lines(out / EPISODES_FILE)
+    closed_path = out / CLOSED_FILE
+    if not closed_path.exists():
+        return rows
+    closed = {(c["key"], c["detector"]): c for c in read_lines(closed_path)}
+    for row in rows:
+        c = closed.get((row["key"], row["detector"]))
+        if c is None or row["status"] != "ok":
+            continue
+        row["closed"], row["closed_scale"] = c["closed"], c["scale"]
+        if "reactions" in c:
+            row["reactions"] = c["reactions"]
+    return rows
 
 
 def _file_sha256(path: Path) -> str:
@@ -778,6 +978,9 @@ def suite_fingerprint(suite: Suite) -> dict:
         "calibration_s": suite.calibration_s,
         "closed_loop": suite.closed_loop,
     }
+    if suite.stop_budget is not None or suite.monitored_sensors:  # (older suites keep their fingerprint)
+        scenarios["stop_budget"] = suite.stop_budget
+        scenarios["monitored_sensors"] = list(suite.monitored_sensors)
     text = json.dumps(scenarios, sort_keys=True)
     arms = {}
     for name in sorted({s.robot for s in suite.tests}):

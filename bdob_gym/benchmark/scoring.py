@@ -118,12 +118,40 @@ def _point(value: float, draws: np.ndarray) -> dict:
     return {"value": value, "ci": stats.interval(draws)}
 
 
-def operating_points(data: SuiteData, detector: str) -> dict:
-    """Scale per budget (chosen on validation) and the test figures at it, with bootstrap draws."""
-    val, test = data.rows(detector, data.val_keys), data.rows(detector, data.test_keys)
-    scales = test[0]["sweep"]["scales"]
+def _validation(data: SuiteData, detector: str) -> tuple[list[float], list[float], float]:
+    """The scales, the pooled false alarms at each on the validation episodes, and their free hours."""
+    val = data.rows(detector, data.val_keys)
+    scales = val[0]["sweep"]["scales"]
     val_hours = sum(r["free_time_s"] for r in val) / 3600.0
     val_fa = [sum(r["sweep"]["false_alarms"][i] for r in val) for i in range(len(scales))]
+    return scales, val_fa, val_hours
+
+
+def validation_scale(data: SuiteData, detector: str, budget: float) -> tuple[float, bool]:
+    """The operating point of ``budget`` (per hour): the smallest scale whose pooled validation false-alarm
+    rate is within it, and whether one is (`stats.scale_for_budget`)."""
+    scales, val_fa, val_hours = _validation(data, detector)
+    return stats.scale_for_budget(scales, val_fa, val_hours, budget)
+
+
+def stop_scales(rows: list[dict], budget: float) -> dict[tuple[str, str], float]:
+    """(sensor preset, detector) -> the scale of ``budget``'s operating point, chosen on that preset's
+    validation episodes (`validation_scale`): where the closed loop stops the arm in a suite with a stop
+    budget, the same point as the preset's detection columns."""
+    out: dict[tuple[str, str], float] = {}
+    for preset in sorted({r["scenario"]["sensors"] for r in rows}):
+        data = SuiteData([r for r in rows if r["scenario"]["sensors"] == preset])
+        if not data.val_keys or not data.test_keys:
+            continue
+        for detector in data.detectors:
+            out[(preset, detector)] = validation_scale(data, detector, budget)[0]
+    return out
+
+
+def operating_points(data: SuiteData, detector: str) -> dict:
+    """Scale per budget (chosen on validation) and the test figures at it, with bootstrap draws."""
+    test = data.rows(detector, data.test_keys)
+    scales, val_fa, val_hours = _validation(data, detector)
     out: dict = {"draws": {}}
     W = data.weights
     for budget in BUDGETS:

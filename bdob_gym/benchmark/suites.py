@@ -93,6 +93,15 @@ class Suite:
     closed_loop: str = "all"
     """Which episodes run closed loop: ``all`` with a collision, or ``quasi_static`` (see
     `bdob_gym.benchmark.runner`)."""
+    stop_budget: float | None = None
+    """None: the closed loop stops the arm at the calibrated thresholds (version 1). A false-alarm budget
+    (per hour): at the operating point of that budget, the scale chosen on the validation episodes of each
+    sensor preset, so that harm is measured where detection is (`runner`, version 1.1)."""
+    reactions: tuple[str, ...] = ()
+    """Stop reactions every run of the suite scores beside the default (``brake_hold``)."""
+    monitored_sensors: tuple[str, ...] = ()
+    """Sensor presets on whose episodes every detector is also scored with the shared sensor-fault
+    monitor, as ``NAME+monitor`` (`bdob_gym.detectors.registry.MONITORED`)."""
 
     def __post_init__(self) -> None:
         if (
@@ -115,6 +124,24 @@ class Suite:
             raise ValueError(f"suite {self.name!r}: unknown split(s) {sorted(bad)}; known: {SPLITS}")
         if self.closed_loop not in CLOSED_LOOP:
             raise ValueError(f"closed_loop must be 'all' or 'quasi_static', got {self.closed_loop!r}")
+        if self.stop_budget is not None and not (0 < self.stop_budget < 1e6):
+            raise ValueError(
+                f"stop_budget must be a false-alarm rate in (0, 1e6) per hour, got {self.stop_budget!r}"
+            )
+        if self.stop_budget is not None and not self.has_validation:
+            raise ValueError(
+                f"suite {self.name!r}: stop_budget needs validation scenarios to choose the scale on"
+            )
+
+    def detectors_for(self, scenario: Scenario, names: list[str]) -> list[str]:
+        """The detectors scored on ``scenario``: ``names``, and on a monitored sensor preset each of them
+        with the monitor as well."""
+        if scenario.sensors not in self.monitored_sensors:
+            return list(names)
+        from bdob_gym.detectors.registry import MONITORED, split_monitored
+
+        extra = [f"{n}{MONITORED}" for n in names if not split_monitored(n)[1]]
+        return list(names) + [n for n in extra if n not in names]
 
     @property
     def has_validation(self) -> bool:
@@ -232,7 +259,8 @@ class Template:
         tests: the scenarios of one robot: ``tests(robot, seed_names)`` (see `_grid`).
         description: of the named suite.
         per_robot: the description of the suite on one arm, with ``{robot}`` for its name.
-        calibration_episodes, calibration_s, closed_loop: as in `Suite`.
+        calibration_episodes, calibration_s, closed_loop, stop_budget, reactions, monitored_sensors: as in
+            `Suite`.
     """
 
     name: str
@@ -244,6 +272,9 @@ class Template:
     calibration_episodes: int = 2
     calibration_s: float = 3.0
     closed_loop: str = "all"
+    stop_budget: float | None = None
+    reactions: tuple[str, ...] = ()
+    monitored_sensors: tuple[str, ...] = ()
 
     def suite(
         self,
@@ -264,6 +295,9 @@ class Template:
             calibration_episodes=self.calibration_episodes,
             calibration_s=self.calibration_s,
             closed_loop=self.closed_loop,
+            stop_budget=self.stop_budget,
+            reactions=self.reactions,
+            monitored_sensors=self.monitored_sensors,
         )
 
 
@@ -407,6 +441,67 @@ def standard_v1() -> Suite:
     return STANDARD_V1.suite()
 
 
+V11_SENSORS = ("realistic", "ideal", "faulty_rare", "faulty")
+V11_TEST_SEEDS = (1, 2, 3)
+V11_VAL_SEEDS = (101, 102, 103)
+V11_FREE_S = {"realistic": (572.0, 3), "ideal": (180.0, 1), "faulty_rare": (240.0, 1), "faulty": (60.0, 1)}
+"""Collision-free test episodes per physical robot: (length s, how many): 30.0 h in ``realistic`` over the
+catalogue (7 arms x 3 model errors x 3 robots x 3 episodes of 572 s; episodes stay within the 600 s that
+a suite file allows, for memory), 3.15 h in ``ideal``, 4.2 h in ``faulty_rare`` and 1.05 h in ``faulty``."""
+V11_VAL_FREE_S = {"realistic": 200.0, "ideal": 180.0, "faulty_rare": 180.0, "faulty": 60.0}
+"""Collision-free validation episode per physical robot, s: at least 3 h per preset (3.5 h in ``realistic``;
+zero false alarms in 3 h bound the rate below 1 per hour), except the ``faulty`` stress test (1.05 h)."""
+V11_CALIBRATION = (2, 30.0)
+"""Calibration per physical robot: two collision-free episodes of 30 s, other seeds, so other task cycles
+(pick-and-place draws its waypoints per episode)."""
+V11_STOP_BUDGET = 10.0
+
+
+def _standard_v11_tests(robot: str, seed_names: SeedNames = None) -> list[Scenario]:
+    tests = []
+    for sensors in V11_SENSORS:
+        common = ([robot], [_task(robot)], ["normal"], V1_ERRORS, [sensors])
+        tests += _grid(*common, V1_CONTACTS, 6.0, V11_TEST_SEEDS, seed_names=seed_names)
+        length, repeats = V11_FREE_S[sensors]
+        tests += _grid(*common, ["off"], length, V11_TEST_SEEDS, repeats=repeats, seed_names=seed_names)
+        tests += _grid(
+            *common, ["off"], V11_VAL_FREE_S[sensors], V11_VAL_SEEDS, split="val", seed_names=seed_names
+        )
+    return tests
+
+
+_V11_TEXT = (
+    "model error (exact, moderate, paper) x sensors (realistic: the headline; ideal: its upper bound; "
+    "faulty_rare: one fault per 10 min; faulty: the 0.5 faults/s stress test, also scored with the shared "
+    "sensor-fault monitor): 3 test and 3 validation physical robots each, calibrated on two 30 s "
+    "collision-free episodes; test robots with 6 s episodes of transient, quasi-static and mixed contacts "
+    "and collision-free motion (30 h in realistic), validation robots with collision-free motion only (3.5 h "
+    "in realistic), on which each budget's scale is chosen; closed loops at the 10/h operating point with "
+    "brake_hold and reflex"
+)
+STANDARD_V11 = Template(
+    "standard-v1.1",
+    "1.1",
+    CATALOGUE,
+    _standard_v11_tests,
+    "Every catalogue robot x " + _V11_TEXT,
+    "{robot} x " + _V11_TEXT,
+    calibration_episodes=V11_CALIBRATION[0],
+    calibration_s=V11_CALIBRATION[1],
+    closed_loop="quasi_static",
+    stop_budget=V11_STOP_BUDGET,
+    reactions=("reflex",),
+    monitored_sensors=("faulty_rare", "faulty"),
+)
+
+
+def standard_v11() -> Suite:
+    """The headline suite of benchmark version 1.1 (`STANDARD_V11`): per sensor preset a headline of its
+    own, false alarms counted on collision-free episodes only, budgets resolvable in ``realistic``
+    (30 h of test and 3.5 h of validation motion), harm at the operating point with the reflex."""
+    return STANDARD_V11.suite()
+
+
 def _smoke_tests(robot: str, seed_names: SeedNames = None) -> list[Scenario]:
     common = ([robot], [_task(robot)], ["normal"], [_paper_error(robot)], ["realistic"], ["transient"], 2.0)
     return _grid(*common, [1, 2], seed_names=seed_names) + _grid(
@@ -487,13 +582,14 @@ def robosuite_v0() -> Suite:
 SUITES = {
     "quick": quick,
     "paper": paper,
+    "standard-v1.1": standard_v11,
     "standard-v1": standard_v1,
     "standard-v0": standard_v0,
     "smoke": smoke,
     "reactions-v1": reactions_v1,
     "robosuite-v0": robosuite_v0,
 }
-TEMPLATES = {t.name: t for t in (QUICK, SMOKE, STANDARD_V0, STANDARD_V1, REACTIONS_V1)}
+TEMPLATES = {t.name: t for t in (QUICK, SMOKE, STANDARD_V0, STANDARD_V1, STANDARD_V11, REACTIONS_V1)}
 """The suites that apply to any arm (`for_robot`); ``paper`` is the paper's two arms, ``robosuite-v0``
 robosuite's tasks."""
 SUITE_FILE_SUFFIXES = (".toml", ".json")

@@ -49,8 +49,21 @@ def _load(path: str) -> type[Detector]:
     return cls
 
 
+MONITORED = "+monitor"
+"""Suffix of a detector name that adds the shared sensor-fault monitor (``bdob+monitor``: `make` with
+``monitor=True``), so that a benchmark can score a detector with and without it under two names."""
+
+
+def split_monitored(name: str) -> tuple[str, bool]:
+    """``("bdob", True)`` for ``"bdob+monitor"``, ``(name, False)`` otherwise."""
+    if name.endswith(MONITORED) and len(name) > len(MONITORED):
+        return name[: -len(MONITORED)], True
+    return name, False
+
+
 def detector_class(name: str) -> type[Detector]:
-    """The class behind a detector name or a ``module:Class`` path."""
+    """The class behind a detector name or a ``module:Class`` path (``NAME+monitor``: NAME's)."""
+    name, _ = split_monitored(name)
     if name in BUILTIN:
         return _load(BUILTIN[name])
     if name in LEARNED:
@@ -78,8 +91,11 @@ def make(
     """Build detector ``name`` for ``robot`` with parameters ``params`` (fields of its ``Params``).
 
     ``monitor``: a `FaultMonitor` (the detector keeps its own with those parameters), True (the
-    defaults) or None (none, the default): sensor faults it flags stop the arm as input faults."""
+    defaults) or None (none, the default): sensor faults it flags stop the arm as input faults. A name
+    ending in ``+monitor`` (`MONITORED`) asks for the default monitor."""
     cls = detector_class(name)
+    if split_monitored(name)[1] and monitor is None:
+        monitor = True
     robot = catalogue.make(robot) if isinstance(robot, str) else robot
     fields = getattr(cls.Params, "__dataclass_fields__", {})
     unknown = set(params) - set(fields)
