@@ -23,6 +23,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from bdob_gym.mjcompat import full_inertia
 from bdob_gym.model_error import ModelErrorSpec, preset
 from bdob_gym.nominal import NominalModel
 from bdob_gym.plant import Plant
@@ -114,7 +115,7 @@ def boundary_check(
         data.qacc[:] = 0.0
         mujoco.mj_inverse(model, data)
         bias_true = data.qfrc_inverse[dofs] - model.dof_damping[dofs] * speeds  # C q' + G
-        mujoco.mj_fullM(model, full, data.qM)
+        full_inertia(model, data, full)
         terms = nominal.terms(q, speeds)
         plant.reset(q)
         data.qacc[:] = 0.0

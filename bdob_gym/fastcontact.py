@@ -12,8 +12,9 @@ the contact rows (`Plant.external_torque`) and the nominal terms.
 
 Contacts live in MuJoCo's arena, whose arrays move as the number of contacts changes: the kernel reads
 ``ncon``, ``nefc`` and the arena pointers from the ``mjData`` struct at offsets laid out from
-`mujoco.introspect` and checked against the Python bindings at import (`AVAILABLE` is False, and the
-per-step path is used, where they disagree).
+`mujoco.introspect` and checked against the Python bindings at import: where they disagree (a MuJoCo whose
+layout this module does not know) the import raises `LayoutError`, in one line, rather than let the kernels
+read wrong memory.
 """
 
 from __future__ import annotations
@@ -86,25 +87,42 @@ def _struct(name, structs, cache, upto=None):
     return cache[key]
 
 
-def _layout() -> np.ndarray | None:
-    """Byte offsets: [ncon, nefc, contact, efc_type, efc_force] in mjData, [sizeof, pos, frame, geom1,
-    geom2, efc_address] in mjContact, [opt.timestep] in mjModel; None where the bindings disagree with
-    them."""
-    try:
-        from mujoco.introspect import structs as introspect
+class LayoutError(ImportError):
+    """The installed MuJoCo's struct layout is not the one the compiled contact phase reads (one line)."""
 
+
+def _layout(structs: dict | None = None) -> np.ndarray:
+    """Byte offsets: [ncon, nefc, contact, efc_type, efc_force] in mjData, [sizeof, pos, frame, geom1,
+    geom2, efc_address] in mjContact, [opt.timestep] in mjModel, laid out from ``structs`` (default
+    ``mujoco.introspect``'s) and checked against the Python bindings on a model with two contacts.
+
+    Raises `LayoutError`, in one line naming the MuJoCo version and the first field that disagrees, where
+    the layout cannot be read or the bindings disagree with it: the kernels would read wrong memory."""
+    version = mujoco.__version__
+
+    def fail(what: str) -> LayoutError:
+        return LayoutError(
+            f"bdob_gym.fastcontact: MuJoCo {version}'s struct layout is not one the compiled contact phase "
+            f"knows ({what}); bdob-gym supports mujoco 3.3.7 to 4.x"
+        )
+
+    try:
+        if structs is None:
+            from mujoco.introspect import structs as introspect
+
+            structs = introspect.STRUCTS
         cache: dict = {}
-        data_t = _struct("mjData", introspect.STRUCTS, cache)
-        contact_t = _struct("mjContact", introspect.STRUCTS, cache)
-        model_t = _struct("mjModel", introspect.STRUCTS, cache, upto="opt")
-        option_t = _struct("mjOption", introspect.STRUCTS, cache)
-    except Exception:  # pragma: no cover - an mujoco without introspect
-        return None
-    d_off = [getattr(data_t, f).offset for f in ("ncon", "nefc", "contact", "efc_type", "efc_force")]
-    c_off = [ctypes.sizeof(contact_t)] + [
-        getattr(contact_t, f).offset for f in ("pos", "frame", "geom1", "geom2", "efc_address")
-    ]
-    m_off = [model_t.opt.offset + option_t.timestep.offset]
+        data_t = _struct("mjData", structs, cache)
+        contact_t = _struct("mjContact", structs, cache)
+        model_t = _struct("mjModel", structs, cache, upto="opt")
+        option_t = _struct("mjOption", structs, cache)
+        d_off = [getattr(data_t, f).offset for f in ("ncon", "nefc", "contact", "efc_type", "efc_force")]
+        c_off = [ctypes.sizeof(contact_t)] + [
+            getattr(contact_t, f).offset for f in ("pos", "frame", "geom1", "geom2", "efc_address")
+        ]
+        m_off = [model_t.opt.offset + option_t.timestep.offset]
+    except Exception as exc:
+        raise fail(f"mujoco.introspect does not describe it: {type(exc).__name__}: {exc}") from None
     layout = np.array(d_off + c_off + m_off, dtype=np.int64)
     xml = """<mujoco><worldbody><geom name="a" type="sphere" size="0.1" pos="0 0 0"/>
       <body><joint type="slide" axis="1 0 0"/><geom name="b" type="sphere" size="0.1" pos="0.15 0 0"/></body>
@@ -114,37 +132,41 @@ def _layout() -> np.ndarray | None:
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
+    if data.ncon != 2 or not data.nefc > data.ncon:
+        raise fail(
+            f"the check model has {data.ncon} contacts and {data.nefc} constraint rows, not 2 and more"
+        )
     base = data._address
 
     def word(off, ctype):
         return ctype.from_address(base + int(off)).value
 
+    contact = data.contact
+    dist = contact.dist.ctypes.data
+    checks = (
+        ("mjData.ncon", lambda: word(layout[0], ctypes.c_int) == data.ncon),
+        ("mjData.nefc", lambda: word(layout[1], ctypes.c_int) == data.nefc),
+        ("mjData.contact", lambda: word(layout[2], ctypes.c_size_t) == dist),
+        ("mjData.efc_type", lambda: word(layout[3], ctypes.c_size_t) == data.efc_type.ctypes.data),
+        ("mjData.efc_force", lambda: word(layout[4], ctypes.c_size_t) == data.efc_force.ctypes.data),
+        ("sizeof(mjContact)", lambda: contact.pos.strides[0] == layout[5]),
+        ("mjContact.pos", lambda: contact.pos.ctypes.data - dist == layout[6]),
+        ("mjContact.frame", lambda: contact.frame.ctypes.data - dist == layout[7]),
+        ("mjContact.geom1", lambda: contact.geom1.ctypes.data - dist == layout[8]),
+        ("mjContact.geom2", lambda: contact.geom2.ctypes.data - dist == layout[9]),
+        ("mjContact.efc_address", lambda: contact.efc_address.ctypes.data - dist == layout[10]),
+    )
+    for what, check in checks:
+        if not check():
+            raise fail(f"{what} is not where mujoco.introspect puts it")
     model.opt.timestep = 0.0123
-    timestep = ctypes.c_double.from_address(model._address + int(layout[11])).value
-
-    try:
-        ok = (
-            data.ncon == 2
-            and word(layout[0], ctypes.c_int) == data.ncon
-            and word(layout[1], ctypes.c_int) == data.nefc > data.ncon
-            and word(layout[2], ctypes.c_size_t) == data.contact.dist.ctypes.data
-            and word(layout[3], ctypes.c_size_t) == data.efc_type.ctypes.data
-            and word(layout[4], ctypes.c_size_t) == data.efc_force.ctypes.data
-            and data.contact.pos.strides[0] == layout[5]
-            and data.contact.pos.ctypes.data - data.contact.dist.ctypes.data == layout[6]
-            and data.contact.frame.ctypes.data - data.contact.dist.ctypes.data == layout[7]
-            and data.contact.geom1.ctypes.data - data.contact.dist.ctypes.data == layout[8]
-            and data.contact.geom2.ctypes.data - data.contact.dist.ctypes.data == layout[9]
-            and data.contact.efc_address.ctypes.data - data.contact.dist.ctypes.data == layout[10]
-            and timestep == 0.0123
-        )
-    except Exception:  # pragma: no cover
-        ok = False
-    return layout if ok else None
+    if ctypes.c_double.from_address(model._address + int(layout[11])).value != 0.0123:
+        raise fail("mjModel.opt.timestep is not where mujoco.introspect puts it")
+    return layout
 
 
 LAYOUT = _layout()
-AVAILABLE = LAYOUT is not None
+AVAILABLE = True  # an unknown layout raises LayoutError at import
 
 
 def _loader(nbtype):
@@ -317,7 +339,7 @@ def contact_block(
     nd_addr,
     n_qpos,
     n_qvel,
-    n_qM,
+    n_fm,
     dense,
     bias,
     damping,
@@ -505,7 +527,7 @@ def contact_block(
             out_true_dq[j, i] = qvel[i]
         external_torque(m_addr, d_addr, layout, contact_types, qfrc, dof0, out_tau_ext[j])
         nominal_terms(
-            nm_addr, nd_addr, n_qpos, n_qvel, n_qM, dense, bias, q_m, dq_m, damping, coulomb, v_eps, M, h, fr
+            nm_addr, nd_addr, n_qpos, n_qvel, n_fm, dense, bias, q_m, dq_m, damping, coulomb, v_eps, M, h, fr
         )
     return t_last
 

@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
+from bdob_gym.mjcompat import fullm_pointers
 from bdob_gym.plant_kernels import computed_torque, reference_sample
 from bdob_gym.robots.robot import Robot
 from bdob_gym.robots.scene import build_scene
@@ -51,23 +52,25 @@ mj_comPos = _fn("mj_comPos", [_vp, _vp])
 mj_makeM = _fn("mj_makeM", [_vp, _vp])
 mj_comVel = _fn("mj_comVel", [_vp, _vp])
 mj_rne = _fn("mj_rne", [_vp, _vp, ctypes.c_int, _vp])
-mj_fullM = _fn("mj_fullM", [_vp, _vp, _vp])
+mj_fullM = _fn("mj_fullM", [_vp, _vp, _vp])  # (m, dst, qM) to 3.9, (m, d, dst) from 3.10: bdob_gym.mjcompat
 
 DISABLE_CONTACT = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
 
 
 @njit
-def nominal_terms(m_addr, d_addr, qpos, qvel, qM, dense, bias, q, dq, damping, coulomb, v_eps, M, h, fr):
+def nominal_terms(m_addr, d_addr, qpos, qvel, fullm, dense, bias, q, dq, damping, coulomb, v_eps, M, h, fr):
     """Nominal M(q) (into ``M``), C(q, q') q' + G(q) (into ``h``) and friction D q' + F_c tanh(q'/v_eps)
-    (into ``fr``) from the nominal MuJoCo copy whose ``qpos``/``qvel``/``qM`` views are given."""
+    (into ``fr``) from the nominal MuJoCo copy whose ``qpos``/``qvel`` views are given; ``fullm`` is
+    `bdob_gym.mjcompat.fullm_pointers` of its data and ``dense`` (the arguments of this MuJoCo's
+    ``mj_fullM``)."""
     n = q.shape[0]
     for i in range(n):
         qpos[i] = q[i]
         qvel[i] = dq[i]
     mj_kinematics(m_addr, d_addr)
     mj_comPos(m_addr, d_addr)
-    mj_makeM(m_addr, d_addr)  # CRB plus armature, into qM
-    mj_fullM(m_addr, dense.ctypes.data, qM.ctypes.data)
+    mj_makeM(m_addr, d_addr)  # CRB plus armature
+    mj_fullM(m_addr, fullm[0], fullm[1])  # into dense
     mj_comVel(m_addr, d_addr)
     mj_rne(m_addr, d_addr, 0, bias.ctypes.data)
     for i in range(n):
@@ -124,7 +127,7 @@ def free_block(
     nd_addr,
     n_qpos,
     n_qvel,
-    n_qM,
+    n_fm,
     dense,
     bias,
     damping,
@@ -181,7 +184,7 @@ def free_block(
             out_true_q[j, i] = qpos[i]
             out_true_dq[j, i] = qvel[i]
         nominal_terms(
-            nm_addr, nd_addr, n_qpos, n_qvel, n_qM, dense, bias, q_m, dq_m, damping, coulomb, v_eps, M, h, fr
+            nm_addr, nd_addr, n_qpos, n_qvel, n_fm, dense, bias, q_m, dq_m, damping, coulomb, v_eps, M, h, fr
         )
     return t_last
 
@@ -212,7 +215,7 @@ class MjNominal:
             self.data._address,
             self.data.qpos,
             self.data.qvel,
-            self.data.qM,
+            fullm_pointers(self.data, self.dense),
             self.dense,
             self.bias,
         )

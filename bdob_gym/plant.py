@@ -21,6 +21,7 @@ import math
 import mujoco
 import numpy as np
 
+from bdob_gym.mjcompat import copy_data
 from bdob_gym.model_error import CatalogueValues, ModelError
 from bdob_gym.nominal import COULOMB_VELOCITY, coulomb_friction
 from bdob_gym.plant_kernels import coulomb_midpoint
@@ -32,9 +33,9 @@ RUNTIME_FIELD_BYTES = 1 << 18
 state (`Plant.save_state`): the contact driver changes some at run time. Larger ones (meshes, BVH) never
 change."""
 _CONTACT_TYPES = (
-    mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS,
-    mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL,
-    mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC,
+    int(mujoco.mjtConstraint.mjCNSTR_CONTACT_FRICTIONLESS),
+    int(mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL),
+    int(mujoco.mjtConstraint.mjCNSTR_CONTACT_ELLIPTIC),
 )
 
 
@@ -118,7 +119,7 @@ class Plant:
         """Put back a state from `save_state` (which stays reusable)."""
         data, fields, options, stat, own = saved
         model = self.model
-        mujoco.mj_copyData(self.data, model, data)
+        copy_data(self.data, model, data)
         for name, value in zip(self._runtime_fields, fields, strict=True):
             getattr(model, name)[...] = value
         for target, values in ((model.opt, options), (model.stat, stat)):

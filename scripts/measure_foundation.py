@@ -12,6 +12,7 @@ import numpy as np
 
 from bdob_gym import robots
 from bdob_gym.control import PointToPoint
+from bdob_gym.mjcompat import full_inertia
 from bdob_gym.model_error import preset
 from bdob_gym.nominal import NominalModel, coulomb_friction
 from bdob_gym.plant import Plant
@@ -40,7 +41,7 @@ def dynamics_agreement(name: str, states: int = 100) -> tuple[float, float, floa
         data.qacc[dofs] = ddq
         mujoco.mj_inverse(model, data)
         tau = data.qfrc_inverse[dofs] + coulomb_friction(plant.coulomb, dq)
-        mujoco.mj_fullM(model, full, data.qM)
+        full_inertia(model, data, full)
         terms = nominal.terms(q, dq)
         plant.reset(q)
         data.qacc[:] = 0.0

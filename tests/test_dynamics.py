@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from bdob_gym import robots
+from bdob_gym.mjcompat import full_inertia
 from bdob_gym.model_error import preset
 from bdob_gym.nominal import NominalModel, coulomb_friction
 from bdob_gym.plant import Plant
@@ -44,7 +45,7 @@ def test_mass_matrix_gravity_and_inverse_dynamics_agree(pair):
         mujoco.mj_inverse(model, data)
         tau_mj = data.qfrc_inverse[dofs] + coulomb_friction(plant.coulomb, dq)
         np.testing.assert_allclose(nominal.inverse_dynamics(q, dq, ddq), tau_mj, rtol=0, atol=TOL)
-        mujoco.mj_fullM(model, full, data.qM)
+        full_inertia(model, data, full)
         terms = nominal.terms(q, dq)
         np.testing.assert_allclose(terms.M, full[np.ix_(dofs, dofs)], rtol=0, atol=TOL)
         # Gravity: inverse dynamics at rest with zero acceleration.

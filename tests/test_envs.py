@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 import bdob_gym
 from bdob_gym import detectors
 from bdob_gym.envs import DetectorPolicy, StopSignalEnv, split_observation
-from bdob_gym.registration import ENVIRONMENTS
+from bdob_gym.registration import ENVIRONMENTS, ROBOSUITE
 
 IDS = list(ENVIRONMENTS)
 
@@ -34,6 +34,8 @@ def test_ids_are_registered_on_import():
 def test_gymnasium_and_sb3_checkers_pass(env_id):
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
+    if ENVIRONMENTS[env_id]["entry_point"] == ROBOSUITE:
+        pytest.importorskip("robosuite")  # the robosuite extra (not in the base install's test run)
     env = gym.make(env_id)
     check_env(env.unwrapped, skip_render_check=True)
     sb3_check_env(env.unwrapped, warn=True)

@@ -8,7 +8,6 @@ import subprocess
 import sys
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 import pytest
 
@@ -18,6 +17,7 @@ import bdob_gym  # noqa: F401 - registers the ids
 from bdob_gym.contacts import ContactSpec
 from bdob_gym.integrations import robosuite as brs
 from bdob_gym.integrations.robosuite.factory import wander_policy
+from bdob_gym.mjcompat import full_inertia
 
 # One impact of a free chest (40 kg effective mass) on the upper arm at 0.6 s.
 IMPACT = ContactSpec(
@@ -54,7 +54,7 @@ def test_exact_nominal_model_is_robosuites_arm_with_its_gripper():
         model, data = env.plant.model, env.plant.data
         n = env.robot.dof
         M = np.zeros((model.nv, model.nv))
-        mujoco.mj_fullM(model, M, data.qM)
+        full_inertia(model, data, M)
         q, dq = data.qpos[:n].copy(), data.qvel[:n].copy()
         terms = env.nominal.terms(q, dq)
         # the arm block of MuJoCo's M (gripper fingers locked where they are) and its gravity torque

@@ -14,6 +14,7 @@ pytest.importorskip("robosuite")
 
 import pinocchio as pin
 
+from bdob_gym.mjcompat import full_inertia
 from bdob_gym.nominal import NominalModel
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.scene import Scene, build_scene
@@ -78,7 +79,7 @@ def test_shipped_arm_has_robosuites_dynamics_in_mujoco_and_pinocchio(arms):
         for scene, d in zip((scene_theirs, scene_ours), data, strict=True):
             _set(scene, d, q, dq)
             full = np.zeros((scene.model.nv, scene.model.nv))
-            mujoco.mj_fullM(scene.model, full, d.qM)
+            full_inertia(scene.model, d, full)
             mass.append(full[np.ix_(scene.dof_adr, scene.dof_adr)])
             bias.append(d.qfrc_bias[scene.dof_adr].copy())
         np.testing.assert_allclose(mass[1], mass[0], rtol=0, atol=1e-12)
@@ -110,7 +111,7 @@ def test_shipped_collision_hulls_are_the_hulls_of_robosuites_meshes(arms):
     for g_theirs, g_ours in geoms:
         model_t, model_o = scene_theirs.model, scene_ours.model
         assert model_t.geom_type[g_theirs] == model_o.geom_type[g_ours]
-        if model_t.geom_type[g_theirs] != mujoco.mjtGeom.mjGEOM_MESH:
+        if int(model_t.geom_type[g_theirs]) != int(mujoco.mjtGeom.mjGEOM_MESH):
             np.testing.assert_array_equal(model_t.geom_size[g_theirs], model_o.geom_size[g_ours])
             np.testing.assert_allclose(data[1].geom_xpos[g_ours], data[0].geom_xpos[g_theirs], atol=1e-15)
             continue
@@ -167,7 +168,7 @@ def test_a_ray_at_a_shipped_link_stops_at_its_hull(arms):
     rng = np.random.default_rng(11)
     earlier = rays = 0
     for g_theirs, g_ours in zip(scene_theirs.robot_geom_ids, scene_ours.robot_geom_ids, strict=True):
-        if scene_ours.model.geom_type[g_ours] != mujoco.mjtGeom.mjGEOM_MESH:
+        if int(scene_ours.model.geom_type[g_ours]) != int(mujoco.mjtGeom.mjGEOM_MESH):
             continue
         centre = data[1].geom_xpos[g_ours]
         reach = 2 * scene_ours.model.geom_rbound[g_ours] + 0.1

@@ -343,7 +343,7 @@ class ContactDriver:
 
     def _ray(self, geom: int, start: np.ndarray, direction: np.ndarray) -> np.ndarray:
         model, data = self.plant.model, self.plant.data
-        if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_MESH:
+        if int(model.geom_type[geom]) == int(mujoco.mjtGeom.mjGEOM_MESH):
             distance = mujoco.mj_rayMesh(model, data, geom, start, direction)
         else:
             distance = mujoco.mju_rayGeom(

@@ -111,7 +111,7 @@ class ArmRenderer:
                     getattr(light, name)[:] = value
         self._add_top_light()
         for geom in scene.geoms[: scene.ngeom]:
-            if geom.objtype == mujoco.mjtObj.mjOBJ_GEOM and self.hidden[geom.objid]:
+            if int(geom.objtype) == int(mujoco.mjtObj.mjOBJ_GEOM) and self.hidden[geom.objid]:
                 geom.rgba[3] = 0.0
         self._add_geom(mujoco.mjtGeom.mjGEOM_PLANE, (1.2, 1.2, 0.05), (0.0, 0.0, -0.002), FLOOR_RGBA)
         for position, radius, rgba in markers:

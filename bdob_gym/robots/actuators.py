@@ -62,11 +62,11 @@ def _plain_torque_problem(model: mujoco.MjModel, a: int) -> str | None:
     """Why actuator ``a`` is not a plain torque motor, or None."""
     import mujoco
 
-    if model.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_NONE:
+    if int(model.actuator_biastype[a]) != int(mujoco.mjtBias.mjBIAS_NONE):
         return "has a bias (a position or velocity servo), not a torque <motor>"
-    if model.actuator_gaintype[a] != mujoco.mjtGain.mjGAIN_FIXED:
+    if int(model.actuator_gaintype[a]) != int(mujoco.mjtGain.mjGAIN_FIXED):
         return "has a non-constant gain, not a torque <motor>"
-    if model.actuator_dyntype[a] != mujoco.mjtDyn.mjDYN_NONE:
+    if int(model.actuator_dyntype[a]) != int(mujoco.mjtDyn.mjDYN_NONE):
         return "has activation dynamics, not a torque <motor>"
     for attr, what in (("actuator_delay", "a delay"), ("actuator_armature", "armature")):
         values = getattr(model, attr, None)  # fields of recent MuJoCo releases
@@ -108,14 +108,15 @@ def joint_motors(model: mujoco.MjModel, joints: Sequence[int], source: object = 
     import mujoco
 
     where = f"{source}: " if source else ""
-    transmissions = (mujoco.mjtTrn.mjTRN_JOINT, mujoco.mjtTrn.mjTRN_JOINTINPARENT)
+    # ints: on MuJoCo 4 a numpy integer is never `in` a tuple of enum members (bdob_gym.mjcompat)
+    transmissions = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
     motors = []
     for j in joints:
         joint = model.joint(j).name or f"#{j}"
         found = [
             a
             for a in range(model.nu)
-            if model.actuator_trntype[a] in transmissions and model.actuator_trnid[a, 0] == j
+            if int(model.actuator_trntype[a]) in transmissions and model.actuator_trnid[a, 0] == j
         ]
         if not found:
             raise ValueError(

@@ -96,7 +96,7 @@ def from_mjcf(
         model = mujoco.MjModel.from_xml_path(str(path))
     except ValueError as exc:  # MuJoCo's XML or compile error
         raise ValueError(f"from_mjcf: {path} does not compile: {' '.join(str(exc).split())}") from exc
-    hinge = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    hinge = [j for j in range(model.njnt) if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE)]
     if not hinge:
         raise ValueError(f"from_mjcf: {path} has no hinge joints")
     if len(hinge) != model.njnt:

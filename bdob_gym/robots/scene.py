@@ -111,7 +111,10 @@ def build_scene(
     for i, name in enumerate(robot.joint_names):
         joint = spec.joint(name)
         joint.armature = robot.armature[i]
-        joint.damping = [robot.damping[i], 0.0, 0.0]  # linear term; mujoco 3.9 also holds nonlinear ones
+        if np.ndim(joint.damping):  # [linear, nonlinear terms] (mujoco 3.9); one number on 3.3.7
+            joint.damping = [robot.damping[i]] + [0.0] * (len(joint.damping) - 1)
+        else:
+            joint.damping = robot.damping[i]
         joint.frictionloss = robot.frictionloss[i]
     collision_geoms = []
     for i, geom in enumerate(spec.geoms):

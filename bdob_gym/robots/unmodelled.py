@@ -92,6 +92,7 @@ def differences(
     `NominalModel.terms`, whose first call compiles numba kernels for about a second)."""
     import mujoco
 
+    from bdob_gym.mjcompat import full_inertia
     from bdob_gym.nominal import coulomb_friction
 
     robot, model, data, dofs = plant.robot, plant.model, plant.data, plant.scene.dof_adr
@@ -104,7 +105,7 @@ def differences(
         data.qacc[dofs] = ddq
         mujoco.mj_inverse(model, data)
         tau_mj = data.qfrc_inverse[dofs] + coulomb_friction(plant.coulomb, dq)
-        mujoco.mj_fullM(model, full, data.qM)
+        full_inertia(model, data, full)
         M_mj = full[np.ix_(dofs, dofs)]
         plant.reset(q)
         data.qacc[:] = 0.0
@@ -162,6 +163,13 @@ def _name(model: mujoco.MjModel, kind: str, i: int) -> str:
     return repr(name) if name else f"#{i}"
 
 
+def _poly(model: mujoco.MjModel, field: str, i: int) -> bool:
+    """Whether element ``i`` has a nonlinear term in ``field`` (stiffnesspoly, dampingpoly); MuJoCo 3.3.7
+    has no such fields (and no such terms)."""
+    values = getattr(model, field, None)
+    return values is not None and bool(np.any(values[i]))
+
+
 def _problems(model: mujoco.MjModel) -> Iterator[str]:
     """Each unmodelled element, in one line (joints first, then tendons, equalities, options)."""
     import mujoco
@@ -183,9 +191,9 @@ def _problems(model: mujoco.MjModel) -> Iterator[str]:
                 f"passes through its actuator, clamped with its force), {_NOT_MODELLED} clamped torque as a "
                 "collision: remove it (gravcomp as a passive force is modelled)"
             )
-        if np.any(model.jnt_stiffnesspoly[j]):
+        if _poly(model, "jnt_stiffnesspoly", j):
             yield f"{joint} has a nonlinear stiffness, {_NOT_MODELLED} torque as a collision: remove it"
-        if np.any(model.dof_dampingpoly[model.jnt_dofadr[j]]):
+        if _poly(model, "dof_dampingpoly", model.jnt_dofadr[j]):
             yield (
                 f"{joint} has a nonlinear damping (more than one damping value), {_NOT_MODELLED} torque as "
                 "a collision: keep the linear term (the nominal friction is D q' + F_c tanh(q' / v_eps))"
@@ -195,8 +203,8 @@ def _problems(model: mujoco.MjModel) -> Iterator[str]:
         valued.append(("armature", model.tendon_armature[t]))
         shown = [f"{attr} {value:g}" for attr, value in valued if value]
         flags = (
-            ("a nonlinear stiffness", np.any(model.tendon_stiffnesspoly[t])),
-            ("a nonlinear damping", np.any(model.tendon_dampingpoly[t])),
+            ("a nonlinear stiffness", _poly(model, "tendon_stiffnesspoly", t)),
+            ("a nonlinear damping", _poly(model, "tendon_dampingpoly", t)),
             ("a range", model.tendon_limited[t]),
         )
         shown += [what for what, present in flags if present]
