@@ -1,4 +1,4 @@
-"""What differs between the MuJoCo releases bdob-gym runs on (3.9 to 4.x in CI; 3.3.7 loads too), in one place.
+"""What differs between the MuJoCo releases bdob-gym runs on (3.9 to 4.x in CI; 3.3.7 loads), in one place.
 
 - The dense inertia matrix: up to 3.9 ``mj_fullM(m, dst, M)`` expands ``MjData.qM``; from 3.10 on it is
   ``mj_fullM(m, d, dst)`` (reading the CSR ``MjData.M``), and MuJoCo 4 has no ``MjData.qM``.
