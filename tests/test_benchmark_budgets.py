@@ -26,10 +26,9 @@ def test_a_budget_the_free_time_cannot_resolve_is_withheld_and_says_what_it_need
         assert row["needs_hours_1fah"] == pytest.approx(3.0, rel=2e-3)
     text = (smoke / "leaderboard.md").read_text()
     assert "needs 0.3 h" in text and "needs 3 h" in text and "Not resolvable here" in text
-    headline = text.split("\n\n")[
-        2
-    ]  # the ranked table: a column that would read "needs" in every row is withheld
-    assert headline.startswith("| rank | detector |")
+    # the ranked table: a column that would read "needs" in every row is withheld
+    headline = next(b for b in text.split("\n\n") if b.startswith("| rank | detector |"))
+    assert "**No verdict**" in text  # and the generated sentences say the budgets cannot be resolved
     assert "det. rate @1/h" not in headline and "det. rate @10/h" not in headline
     compact = report.compact(table)
     assert "false-alarm budgets not resolvable" in compact and "detection @10/h" not in compact

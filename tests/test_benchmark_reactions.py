@@ -87,7 +87,9 @@ def test_reaction_harm_on_constructed_rows():
     (0.75, +0.25 in every draw). A row without the reaction's entry counts with its default closed loop
     (no closed loop of its own: the same under every reaction)."""
     rows = [_row(f"t{e}", 5.0) for e in range(12)]
-    (entry,) = scoring.reaction_harm(scoring.SuiteData(rows))
+    default, entry = scoring.reaction_harm(scoring.SuiteData(rows))  # the default reaction's row first
+    assert default["reaction"] == "brake_hold" and default["safety_score"] == pytest.approx(0.5)
+    assert default["safety_score_vs_default_ci"] == [None, None]
     assert entry["reaction"] == "soft" and entry["safety_score"] == pytest.approx(0.75)
     assert entry["safety_score_vs_default_ci"] == pytest.approx([0.25, 0.25])
     assert entry["force_0p5s_after_detection_n_median"] == 50.0

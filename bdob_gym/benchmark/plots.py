@@ -195,6 +195,10 @@ def froc_envelope(curve: list[dict]) -> tuple[list[float], list[float]]:
     return xs, ys
 
 
+def _fmt_scale(scale: float) -> str:
+    return f"{scale:.3g}x"
+
+
 def tradeoff(out: Path, table: list[dict]) -> None:
     """An FROC (free-response operating characteristic, as detection in streams is reported): detection
     rate on observable collisions against false alarms per hour of collision-free motion on the test split,
@@ -236,6 +240,8 @@ def tradeoff(out: Path, table: list[dict]) -> None:
     ax.axvline(floor, color="0.3", ls="--", lw=0.8)
     ax.set_xscale("log")
     ax.set_xlim(min(floor, 1.0) / 1.5, max(xmax, 10.0) * 1.5)
+    lo = min(p["scale"] for p in rows[0]["curve"])
+    hi = max(p["scale"] for p in rows[0]["curve"])
     resolved = [b for b in ("1fah", "10fah") if rows[0].get(f"resolvable_{b}", True)]
     points = (
         "squares/circles: 1/h and 10/h operating points"
@@ -246,7 +252,8 @@ def tradeoff(out: Path, table: list[dict]) -> None:
         xlabel=f"false alarms per hour of collision-free motion (test; dashed: 3/T = {floor:.3g}/h, the "
         "resolution of the free time)",
         ylabel="detection rate (observable collisions)",
-        title=f"FROC over threshold scales 0.5x-8x (steps: upper envelope; dots: each scale)\n{points}",
+        title=f"FROC over threshold scales {_fmt_scale(lo)}-{_fmt_scale(hi)} (steps: upper envelope; "
+        f"dots: each scale)\n{points}",
         ylim=(0, 1.02),
     )
     ax.title.set_fontsize(8)

@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from bdob_gym.benchmark import aggregate, scoring
-from bdob_gym.benchmark.runner import ROC_SCALES, read_lines, write_atomic
+from bdob_gym.benchmark.runner import ROC_SCALES, load_rows, write_atomic
+from bdob_gym.detectors.registry import split_monitored
 
 V1_COLUMNS = [
     "rank",
@@ -225,24 +226,37 @@ def leaderboard(rows: list[dict]) -> list[dict]:
     for row in rows:
         by_suite.setdefault(row.get("suite", "?"), []).append(row)
     table = []
-    for suite, suite_rows in sorted(by_suite.items()):
+    for suite, every_row in sorted(by_suite.items()):
+        # detectors scored with the shared monitor (NAME+monitor, faulty presets only) have a section of
+        # their own: in the rankings they would leave only the episodes both kinds share
+        suite_rows = [r for r in every_row if not split_monitored(r["detector"])[1]]
         presets = {_sensors(r) for r in suite_rows}
+        faults = [
+            entry
+            for preset in sorted({_sensors(r) for r in every_row if r.get("faults")})
+            for entry in scoring.sensor_faults([r for r in every_row if _sensors(r) == preset])
+        ]
         if HEADLINE_SENSORS not in presets or len(presets) == 1:
-            table += _ranked(suite, suite_rows)
-            continue
-        head = _ranked(suite, [r for r in suite_rows if _sensors(r) == HEADLINE_SENSORS])
-        every = _version1(suite_rows)
-        upper = (
-            _ranked(suite, [r for r in suite_rows if _sensors(r) == UPPER_BOUND_SENSORS])
-            if UPPER_BOUND_SENSORS in presets
-            else []
-        )
-        for row in head:
-            row["headline_sensors"] = HEADLINE_SENSORS
+            part = _ranked(suite, suite_rows)
+        else:
+            part = _ranked(suite, [r for r in suite_rows if _sensors(r) == HEADLINE_SENSORS])
+            upper = (
+                _ranked(suite, [r for r in suite_rows if _sensors(r) == UPPER_BOUND_SENSORS])
+                if UPPER_BOUND_SENSORS in presets
+                else []
+            )
+            by_sensors = (
+                scoring.by_sensors(every_row) if any(r.get("split") == "val" for r in every_row) else []
+            )
+            for row in part:
+                row["headline_sensors"] = HEADLINE_SENSORS
+                if "v1" in row:
+                    row["v1"]["by_sensors"] = by_sensors
+                    row["v1"]["upper_bound"] = [{k: v for k, v in r.items() if k != "v1"} for r in upper]
+        for row in part:
             if "v1" in row:
-                row["v1"]["by_sensors"] = every["by_sensors"] if every else row["v1"].get("by_sensors", [])
-                row["v1"]["upper_bound"] = [{k: v for k, v in r.items() if k != "v1"} for r in upper]
-        table += head
+                row["v1"]["sensor_faults"] = faults
+        table += part
     return table
 
 
@@ -254,9 +268,12 @@ def _version1(rows: list[dict]) -> dict | None:
     if not data.test_keys or not data.val_keys:
         return None
     detectors, points = {}, {}
+    reaction = scoring.HEADLINE_REACTION if scoring.HEADLINE_REACTION in scoring.reactions_of(data) else None
     for det in data.detectors:
         op = scoring.operating_points(data, det)
-        hm = scoring.harm(data, det)
+        hm = scoring.harm(data, det, reaction)
+        hm["harm_reaction"] = reaction or scoring.DEFAULT_REACTION
+        hm["harm_scale"] = _closed_scale(data, det)
         points[det] = op
         flat: dict = {"draws": {**op.pop("draws"), **hm.pop("draws")}}
         for name, value in {**op, **hm}.items():
@@ -275,6 +292,13 @@ def _version1(rows: list[dict]) -> dict | None:
         "reactions": scoring.reaction_harm(data),
         "arm_scores": aggregate.arm_run_scores(data, points),
     }
+
+
+def _closed_scale(data: scoring.SuiteData, detector: str) -> float | None:
+    """The threshold scale of a detector's closed loops (a suite with a stop budget: its operating point),
+    None at the calibrated thresholds (1x)."""
+    scales = {r.get("closed_scale") for r in data.rows(detector, data.test_keys)} - {None}
+    return scales.pop() if len(scales) == 1 else None
 
 
 def _fmt(value) -> str:
@@ -324,6 +348,24 @@ def _false_alarm_cell(row: dict, tag: str) -> str:
     return f"{_fmt(row.get(f'false_alarms_per_hour_at_{tag}'))} {_fmt(garwood)} ({count})"
 
 
+def _held(row: dict, tag: str) -> str:
+    """Whether the validation-chosen point kept its budget on test: yes; no (the test rate is above it);
+    no, significant (the lower end of the Garwood interval is above it)."""
+    if f"held_{tag}" not in row:
+        return "-"
+    if row[f"held_{tag}"]:
+        return "yes"
+    return "no, significant" if row.get(f"exceeded_{tag}") else "no"
+
+
+def _harm_point(row: dict) -> str:
+    """Where a row's harm was measured: its reaction, and the operating point or the calibrated thresholds."""
+    reaction = row.get("harm_reaction", "brake_hold")
+    scale = row.get("harm_scale")
+    where = "at the 10/h point" if scale is not None else "at the calibrated thresholds"
+    return f"`{reaction}`, {where}"
+
+
 def _harm_cell(row: dict) -> str:
     """The safety score, withheld below `scoring.MIN_HARM_COLLISIONS` quasi-static collisions."""
     n = row.get("quasi_static_collisions")
@@ -352,10 +394,27 @@ def _sample_notes(rows: list[dict]) -> list[str]:
             )
             + "; detection at the calibrated thresholds is in the version 0 table below."
         )
-    if any(not x.get(f"budget_met_{t}", True) for x in rows for t in ("1fah", "10fah")):
+    unmet = [(x, t) for x in rows for t in ("1fah", "10fah") if not x.get(f"budget_met_{t}", True)]
+    if unmet:
+        top = (
+            max(x["curve"][-1]["scale"] for x, _ in unmet if x.get("curve"))
+            if unmet[0][0].get("curve")
+            else None
+        )
+        silence = "; ".join(
+            f"{x['detector']} would need {_fmt(x.get('val_silencing_scale'))}x"
+            for x in {id(x): x for x, _ in unmet}.values()
+            if x.get("val_silencing_scale") is not None
+        )
         notes.append(
-            "(not met): no threshold scale on the grid (up to 8x the calibrated thresholds) kept the "
-            "validation false alarms within the budget; the figures are then those at 8x."
+            f"(not met): no threshold scale of the sweep (up to {_fmt(top)}x the calibrated thresholds) kept "
+            "the validation false alarms within the budget; the figures are then those at the largest scale"
+            + (f" ({silence} to silence the validation motion altogether)." if silence else ".")
+        )
+    if any("held_10fah" in x for x in rows):
+        notes.append(
+            "held on test: whether the test false-alarm rate stayed within the budget that chose the scale "
+            "on validation (no, significant: even the lower end of its Garwood interval is above it)."
         )
     small = [x for x in rows if (x.get("quasi_static_collisions") or 0) < scoring.MIN_HARM_COLLISIONS]
     if small:
@@ -424,11 +483,15 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
         "pAUC 0-10/h",
         "safety score",
         "scale @1/h, @10/h",
+        "held on test",
         "us/step",
     ]
     # the budgets some row's free time resolves (the others' columns are withheld, `_resolvable_columns`)
     shown = [t for t in ("1fah", "10fah") if any(r.get(f"resolvable_{t}", True) for r in rows)] or ["10fah"]
     header[9] = "scale " + ", ".join(f"@{t.replace('fah', '')}/h" for t in shown)
+    header[10] = "held on test " + ", ".join(f"@{t.replace('fah', '')}/h" for t in shown)
+    if rows:
+        header[8] = f"safety score ({_harm_point(rows[0])})"
     body = []
     for r in rows:
         mark = "=" if r.get("tied_with_above") else ""
@@ -449,12 +512,14 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
                     f"{_fmt(r.get(f'scale_{t}'))}{'' if r.get(f'budget_met_{t}', True) else ' (not met)'}"
                     for t in shown
                 ),
+                ", ".join(_held(r, t) for t in shown),
                 _fmt(r.get("us_per_step")),
             ]
         )
     lines += _table_lines(
         *_resolvable_columns(header, body, rows, {2: "1fah", 3: "10fah", 5: "10fah", 6: "10fah"})
     )
+    lines[0:0] = [*_verdict(rows, v1), ""]
     lines += ["", *_sample_notes(rows)]
     if rows and rows[0].get("headline_sensors"):
         lines[0:0] = [
@@ -515,17 +580,38 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
             body.append(cells)
         header = ["sensors", "detector", "@1/h: det. rate, test false alarms/h, scale", "@10/h: the same"]
         lines += _table_lines([*header, "delay ms @10/h", "pAUC 0-10/h"], body)
-    lines += [
-        "",
-        "### Harm in the closed loop (quasi-static collisions, calibrated thresholds, stop and hold)",
-        "",
-    ]
+    point = _harm_point(rows[0]) if rows else ""
+    lines += ["", f"### Harm in the closed loop (quasi-static collisions, {point})", ""]
     fields = _harm_fields(rows)
     lines += _table_lines(
-        ["detector", "collisions", *(HARM_HEADERS[HARM_FIELDS.index(f)] for f in fields)],
-        [[r["detector"], _fmt(r.get("quasi_static_collisions")), *_harm_cells(r, fields)] for r in rows],
+        [
+            "detector",
+            "collisions",
+            *(HARM_HEADERS[HARM_FIELDS.index(f)] for f in fields),
+            "made worse",
+            "stops before contact: false, fault",
+        ],
+        [
+            [
+                r["detector"],
+                _fmt(r.get("quasi_static_collisions")),
+                *_harm_cells(r, fields),
+                _fmt(r.get("made_worse")),
+                f"{_fmt(r.get('false_stops_before_contact'))}, {_fmt(r.get('fault_stops_before_contact'))}",
+            ]
+            for r in rows
+        ],
     )
-    lines += ["", "Medians of the forces, means of the time and impulse, per collision.", ""]
+    lines += [
+        "",
+        "Medians of the forces, means of the time and impulse, per collision. made worse: collisions the "
+        "stop left with more impulse above the limit than no stop. A stop that was no collision's alarm "
+        "(false, fault) is charged: its episode's collisions count with their open-loop excess (no credit), "
+        "and the stops are counted here.",
+        "",
+    ]
+    if v1 is not None and v1.get("sensor_faults"):
+        lines += _markdown_faults(v1["sensor_faults"])
     if v1 is None:
         return lines
     if v1.get("reactions"):
@@ -691,11 +777,14 @@ def _markdown_reactions(table: list[dict]) -> list[str]:
             _cell(e, "safety_score"),
             _fmt(e.get("safety_score_vs_default_ci")),
             *_harm_cells(e, fields),
+            _fmt(e.get("made_worse")),
         ]
         for e in table
     ]
     headers = (HARM_HEADERS[HARM_FIELDS.index(f)] for f in fields)
-    lines += _table_lines(["detector", "reaction", "safety score", "vs default", *headers], body)
+    lines += _table_lines(
+        ["detector", "reaction", "safety score", "vs default", *headers, "made worse"], body
+    )
     return [*lines, "", "Per detector and reaction: `reactions.csv`.", ""]
 
 
@@ -724,7 +813,7 @@ def write(out: Path | str, plots: bool = True) -> list[dict]:
     """Write ``leaderboard.md``, ``leaderboard.csv``, ``leaderboard.json`` (and, for version-1 suites,
     ``breakdown.csv``, ``operating_points.csv``, ``summary.json``; and PNG plots) into ``out``."""
     out = Path(out)
-    rows = read_lines(out / "episodes.jsonl")
+    rows = load_rows(out)
     if not rows:
         raise ValueError(f"no results in {out / 'episodes.jsonl'}")
     if not any(row.get("split", "test") == "test" for row in rows):
@@ -831,3 +920,131 @@ def compact(table: list[dict]) -> str:
             "as in the full table"
         ]
     return "\n".join(lines)
+
+
+def _verdict(rows: list[dict], v1: dict | None) -> list[str]:
+    """Two or three sentences from the table's own figures: which detector, at which budget, on which arm.
+    Ties are stated as ties (the paired interval of the difference holds 0); a budget the free time cannot
+    resolve is said to be so."""
+    if not rows or "detection_rate_at_10fah" not in rows[0]:
+        return []
+    sensors = rows[0].get("headline_sensors")
+    where = f" with `{sensors}` sensors" if sensors else ""
+    lead = rows[0]
+    if not lead.get("resolvable_10fah", True):
+        return [
+            f"**No verdict**{where}: {_fmt(lead.get('free_hours_test'))} h of collision-free test motion and "
+            f"{_fmt(lead.get('free_hours_val'))} h of validation motion cannot resolve a budget of 10 false "
+            f"alarms per hour (it needs {_fmt(lead.get('needs_hours_10fah'))} h on each); the order below is "
+            "for orientation only. A suite with more collision-free motion (`standard-v1.1`) answers."
+        ]
+    # the rows tied with the leader, in order: each tied with the one above it
+    group = [lead["detector"]]
+    for r in rows[1:]:
+        if not r.get("tied_with_above"):
+            break
+        group.append(r["detector"])
+    rate = f"{_fmt(lead.get('detection_rate_at_10fah'))} {_fmt(lead.get('detection_rate_at_10fah_ci'))}"
+    fa = f"{_fmt(lead.get('false_alarms_per_hour_at_10fah'))}/h"
+    if len(group) == 1:
+        first = (
+            f"**Which detector**{where}: at a budget of 10 false alarms per hour, `{lead['detector']}` "
+            f"detects {rate} of the observable collisions (test false alarms {fa}), ahead of "
+            f"`{rows[1]['detector']}` by a paired interval that excludes 0."
+            if len(rows) > 1
+            else f"**Which detector**{where}: `{lead['detector']}`, {rate} at 10 false alarms per hour."
+        )
+    else:
+        first = (
+            f"**Which detector**{where}: at 10 false alarms per hour, "
+            + ", ".join(f"`{d}`" for d in group)
+            + f" cannot be separated (paired intervals hold 0); `{lead['detector']}` leads with {rate} "
+            f"(test false alarms {fa})."
+        )
+    sentences = [first]
+    if lead.get("resolvable_1fah", True) and lead.get("detection_rate_at_1fah") is not None:
+        best1 = max(rows, key=lambda r: r.get("detection_rate_at_1fah") or -1.0)
+        sentences.append(
+            f"At 1 per hour `{best1['detector']}` detects the most, "
+            f"{_fmt(best1.get('detection_rate_at_1fah'))} {_fmt(best1.get('detection_rate_at_1fah_ci'))}."
+        )
+    else:
+        sentences.append(
+            f"A budget of 1 per hour needs {_fmt(lead.get('needs_hours_1fah'))} h of collision-free motion "
+            "on each split, more than this suite has: not reported."
+        )
+    arms = [b for b in (v1 or {}).get("breakdowns", []) if b["factor"] == "robot"]
+    if arms:
+        best: dict[str, dict] = {}
+        for b in arms:
+            if _finite(b["detection_rate"]) and (
+                b["level"] not in best or b["detection_rate"] > best[b["level"]]["detection_rate"]
+            ):
+                best[b["level"]] = b
+        others = [
+            f"`{d}` on {arm}" for arm, b in sorted(best.items()) if (d := b["detector"]) != lead["detector"]
+        ]
+        if others:
+            sentences.append(
+                "Per arm (the breakdown below, point estimates) another detector leads: "
+                + ", ".join(others)
+                + "."
+            )
+        else:
+            sentences.append(
+                f"`{lead['detector']}` also leads on every arm (point estimates, breakdown below)."
+            )
+    return [" ".join(sentences)]
+
+
+def _markdown_faults(entries: list[dict]) -> list[str]:
+    """The "Sensor faults" section (`scoring.sensor_faults`), one table per faulty preset."""
+    lines = [
+        "### Sensor faults",
+        "",
+        "Each faulty preset's detectors as they are and with the shared sensor-fault monitor (`NAME+monitor`,"
+        " `bdob_gym.detectors.monitor`), at the 10/h operating point chosen on that preset's validation "
+        "robots. flagged: the injected faults (test episodes) the detector reported as sensor faults (95 % "
+        "Clopper-Pearson interval), and the median delay to the report; false alarms in fault windows "
+        "(unflagged, by fault kind; a window is the fault and 3 s after it); false alarms per hour outside "
+        "every fault window (Garwood interval); observable collisions detected when the touch began in a "
+        "fault window, and outside one.",
+        "",
+    ]
+    for preset in sorted({e["sensors"] for e in entries}):
+        part = [e for e in entries if e["sensors"] == preset]
+        kinds = sorted({k for e in part for k in e["flagged_by_kind"]})
+        lines += [f"**`{preset}`** ({part[0]['faults']} injected faults in the test episodes)", ""]
+        body = []
+        for e in part:
+            body.append(
+                [
+                    e["detector"],
+                    f"{_fmt(e['scale'])}{'' if e['budget_met'] else ' (not met)'}",
+                    f"{e['flagged']}/{e['faults']} {_fmt(e['flagged_share_ci'])}",
+                    _fmt(e["flag_delay_ms_median"]),
+                    ", ".join(f"{k} {a}/{n}" for k, (a, n) in sorted(e["flagged_by_kind"].items())),
+                    ", ".join(f"{k} {e['false_alarms_in_faults'].get(k, 0)}" for k in kinds) or "-",
+                    f"{_fmt(e['false_alarms_outside_per_hour'])} "
+                    f"{_fmt(e['false_alarms_outside_per_hour_garwood'])} "
+                    f"({e['false_alarms_outside']} in {_fmt(e['hours_outside_faults'])} h)",
+                    f"{e['detected_during_fault']}/{e['collisions_during_fault']}",
+                    f"{e['detected_outside_fault']}/{e['collisions_outside_fault']}",
+                ]
+            )
+        lines += _table_lines(
+            [
+                "detector",
+                "scale @10/h",
+                "faults flagged",
+                "delay ms",
+                "flagged by kind",
+                "false alarms in fault windows",
+                "false alarms/h outside",
+                "detected in a fault",
+                "detected outside",
+            ],
+            body,
+        )
+        lines.append("")
+    return lines
