@@ -1,6 +1,6 @@
-"""Regenerate LEADERBOARD.md: every built-in detector (plus any ``--extra module:Class``) on standard-v1.
+"""Regenerate LEADERBOARD.md: every built-in detector (plus any ``--extra module:Class``) on standard-v1.1.
 
-    python scripts/leaderboard.py [--suite standard-v1] [--workers 2] [--out DIR] [--extra pkg.mod:Det]
+    python scripts/leaderboard.py [--suite standard-v1.1] [--workers 2] [--out DIR] [--extra pkg.mod:Det]
 
 Resumable (rerun the same command after an interruption; ``timing.json`` keeps the wall time of every
 part). Writes the run folder and, for the headline suite only, copies its table to LEADERBOARD.md at the
@@ -22,7 +22,7 @@ from bdob_gym.detectors.registry import BUILTIN
 ROOT = Path(__file__).resolve().parent.parent
 
 
-HEADLINE = "standard-v1"
+HEADLINE = "standard-v1.1"
 """The suite whose table is the repository's LEADERBOARD.md; any other suite's goes into its run folder."""
 
 
@@ -48,7 +48,7 @@ def main() -> None:
     scored = len(rows) > before  # a rerun on a finished folder only rewrites the tables: not a part
     table = report.write(out)
     ok = [r for r in rows if r["status"] == "ok"]
-    record = sum(r["record_s"] for r in ok) / len(names)
+    record = sum({r["key"]: r["record_s"] for r in ok}.values())  # each episode recorded once
     closed = sum(r.get("closed_loop_s", 0.0) for r in ok)
     replay = sum(r["us_per_step"] * r["samples"] for r in ok) / 1e6
     timing_path = out / "timing.json"
@@ -71,8 +71,11 @@ def main() -> None:
         f"Command: `python scripts/leaderboard.py --suite {suite.name} --workers {args.workers}`. "
         f"This run: {wall / 60:.1f} min wall with {args.workers} workers on a 2-core machine"
         f"{f' in {len(parts)} parts (resumed)' if len(parts) > 1 else ''} (CPU time of the test episodes: "
-        f"recording {record / 60:.1f} min, closed loop {closed / 60:.1f} min, "
-        f"replay scoring {replay / 60:.1f} min; calibration not counted).\n"
+        f"recording {record / 60:.1f} min, "
+        + (f"closed loop {closed / 60:.1f} min, " if closed else "")
+        + f"replay scoring {replay / 60:.1f} min; calibration"
+        + (" and the closed loops at the operating point" if not closed else "")
+        + " not counted).\n"
     )
     if suite.name != HEADLINE:  # another suite's table must not replace the committed headline
         (out / "LEADERBOARD.md").write_text(text)

@@ -270,3 +270,41 @@ def test_the_sensor_fault_section_reports_each_detector(v11_run):
 def test_stats_interval_helpers_still_agree():
     # the Garwood interval's closed form at k = 0: [0, -ln(0.025) / T]
     assert stats.garwood(0, 2.0)[1] == pytest.approx(-np.log(0.025) / 2.0)
+
+
+def test_harm_is_pending_not_zero_when_the_closed_loops_have_not_run(v11_run, tmp_path):
+    """A run stopped between its replay and its closed loops: the stored rows hold open-loop placeholders,
+    which must not pass for harm."""
+    import shutil
+
+    _, out, _ = v11_run
+    copy_of = tmp_path / "run"
+    shutil.copytree(out, copy_of)
+    (copy_of / runner.CLOSED_FILE).unlink()
+    rows = runner.load_rows(copy_of)
+    assert any(r.get("closed_pending") for r in rows)
+    data = scoring.SuiteData([r for r in rows if r["scenario"]["sensors"] == "realistic"])
+    h = scoring.harm(data, "rob")
+    assert h["closed_pending"] > 0 and not np.isfinite(h["safety_score"]["value"])
+    text = report.markdown(report.leaderboard(rows), "t")
+    assert "pending (" in text
+
+
+def test_the_tau_ratio_table_counts_each_detectors_own_bins():
+    """The true peak torque relative to a detector's threshold falls in that detector's bins: 'a' sees
+    its 10 collisions at 3x its calibrated threshold, 'b' at 0.7x; both operate at 0.5x (no validation
+    false alarm), so at 6x and 1.4x their operating thresholds. Each cell carries its own count."""
+    rows = _rows(lambda s, e: 0)
+    rows += [dict(copy.deepcopy(r), detector="b") for r in rows]
+    for r in rows:
+        if r["detector"] == "b":
+            r["collisions"][0]["tau_ratio"] = 0.7
+    table = report.leaderboard(rows)
+    entries = [b for b in table[0]["v1"]["breakdowns"] if b["factor"] == "tau_ratio" and b["collisions"]]
+    assert {(b["detector"], b["level"], b["collisions"]) for b in entries} == {
+        ("a", ">=5", 10),
+        ("b", "1-2", 10),
+    }
+    text = report.markdown(table, "t")
+    section = text.split("### By true peak tau_ext relative to the threshold")[1].split("###")[0]
+    assert "| >=5 | per cell |" in section and "(10)" in section

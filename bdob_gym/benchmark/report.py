@@ -368,6 +368,8 @@ def _harm_point(row: dict) -> str:
 
 def _harm_cell(row: dict) -> str:
     """The safety score, withheld below `scoring.MIN_HARM_COLLISIONS` quasi-static collisions."""
+    if row.get("closed_pending"):
+        return f"pending ({row['closed_pending']} closed loops not run)"
     n = row.get("quasi_static_collisions")
     if n is not None and n < scoring.MIN_HARM_COLLISIONS:
         return f"n = {n} (withheld)"
@@ -667,10 +669,15 @@ def _markdown_v1(rows: list[dict], v1: dict | None) -> list[str]:
                 ),
                 default=None,
             )
-            row = [str(level), str(n)]
+            # the tau_ext-ratio bins are each detector's own (its thresholds and scale): their counts differ
+            # per detector and are given in each cell; the other factors' levels hold the same collisions
+            per_detector = factor == "tau_ratio"
+            row = [str(level), "per cell" if per_detector else str(n)]
             for d in detectors:
                 b = cells.get(d)
                 text = "-" if b is None else f"{_fmt(b['detection_rate'])} {_fmt(b['detection_rate_ci'])}"
+                if b is not None and per_detector:
+                    text += f" ({b['collisions']})"
                 if b is not None and best is not None and b["detection_rate"] == best:
                     text = f"**{text}**"
                 if b is not None and "false_alarms_per_hour" in b:

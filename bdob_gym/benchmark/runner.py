@@ -933,12 +933,21 @@ def load_rows(out: Path | str) -> list[dict]:
     out = Path(out)
     rows = read_lines(out / EPISODES_FILE)
     closed_path = out / CLOSED_FILE
-    if not closed_path.exists():
-        return rows
-    closed = {(c["key"], c["detector"]): c for c in read_lines(closed_path)}
+    closed = {(c["key"], c["detector"]): c for c in read_lines(closed_path)} if closed_path.exists() else {}
+    suite_path = out / "suite.json"
+    deferred = suite_path.exists() and json.loads(suite_path.read_text()).get("stop_budget") is not None
     for row in rows:
+        if row["status"] != "ok":
+            continue
         c = closed.get((row["key"], row["detector"]))
-        if c is None or row["status"] != "ok":
+        if c is None:
+            # a test episode with a push or a clamp whose closed loop at the operating point has not run
+            # (the run was stopped before its last step): its harm is pending, not the open loop's
+            row["closed_pending"] = bool(
+                deferred
+                and row.get("split") == "test"
+                and any(k["kind"] in QUASI_STATIC for k in row.get("collisions", []))
+            )
             continue
         row["closed"], row["closed_scale"] = c["closed"], c["scale"]
         if "reactions" in c:

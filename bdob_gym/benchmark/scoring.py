@@ -360,7 +360,11 @@ def harm(data: SuiteData, detector: str, reaction: str | None = None) -> dict:
             episode.append(e)
     W = data.weights
     draws = {"safety_score": 1.0 - stats.ratio(W, closed_excess, open_excess)}
+    pending = sum(bool(r.get("closed_pending")) for r in rows)
+    if pending:  # closed loops not run yet: no harm figure rests on the open loop's placeholders
+        closed_excess[:] = np.nan
     out = {
+        "closed_pending": pending,
         "safety_score": _point(1.0 - _safe(closed_excess.sum(), open_excess.sum()), draws["safety_score"]),
         "quasi_static_collisions": len(time_above) + uncredited,
         "made_worse": made_worse,
