@@ -23,13 +23,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from bdob_gym.mjcompat import full_inertia
-from bdob_gym.model_error import ModelErrorSpec, preset
 from bdob_gym.nominal import NominalModel
-from bdob_gym.plant import Plant
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
 from bdob_gym.robots.scene import build_scene
+from bdob_gym.simulation.model_error import ModelErrorSpec, preset
+from bdob_gym.simulation.mujoco_versions import full_inertia
+from bdob_gym.simulation.plant import Plant
 
 
 def frequency_boundary(n: int, w_max: float) -> float:

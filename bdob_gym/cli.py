@@ -67,7 +67,8 @@ def _one_line(exc: BaseException) -> str:
 def _list() -> None:
     import gymnasium as gym
 
-    from bdob_gym import benchmark, contacts, detectors, model_error, reactions, robots, sensors
+    from bdob_gym import benchmark, contacts, detectors, reactions, robots
+    from bdob_gym.simulation import model_error, sensors
 
     print("robots:", ", ".join(robots.names()))
     print("environments:", ", ".join(sorted(e for e in gym.registry if e.startswith("bdob_gym/"))))
@@ -212,7 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
     from bdob_gym.learn import cli as learn_cli
 
     learn_cli.add_parsers(sub, **kw)
-    from bdob_gym.robots import check as robot_check
+    from bdob_gym import robot_check
 
     check = sub.add_parser(
         "check-robot",
@@ -237,7 +238,7 @@ def _logging(verbose: bool) -> None:
 
 def _run(args) -> int:
     if args.command == "check-robot":
-        from bdob_gym.robots import check as robot_check
+        from bdob_gym import robot_check
 
         return robot_check.run(args)  # 0 passed, 1 a check failed
     if args.command == "list":

@@ -27,8 +27,8 @@ from typing import Literal, Protocol
 import numpy as np
 
 from bdob_gym import reactions
+from bdob_gym.kernels import QUINTIC, TrackingLaw, quintic_sample
 from bdob_gym.nominal import NominalTerms
-from bdob_gym.plant_kernels import QUINTIC, TrackingLaw, quintic_sample
 from bdob_gym.reactions import Brake, Reaction, TaskHandover  # noqa: F401  (Brake: re-exported)
 from bdob_gym.reactions.tracking import computed_torque_step
 from bdob_gym.robots.robot import Robot

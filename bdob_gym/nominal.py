@@ -1,7 +1,7 @@
 """The nominal dynamic model: what the controller and the detectors believe about the arm (Pinocchio).
 
 Built from the robot's catalogue MJCF, so it holds the catalogue values and none of the model error that
-`bdob_gym.model_error` applies to the plant. Equation (docs/design.md):
+`bdob_gym.simulation.model_error` applies to the plant. Equation (docs/design.md):
 
     M(q) q'' + C(q, q') q' + G(q) + tau_f(q') = tau_J + tau_ext
 
@@ -39,16 +39,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from bdob_gym.plant_kernels import nominal_products
+from bdob_gym.friction import COULOMB_VELOCITY, coulomb_friction
+from bdob_gym.kernels import nominal_products
 from bdob_gym.robots.robot import Robot
-
-COULOMB_VELOCITY = 0.05
-"""v_eps (rad/s) of the smooth Coulomb friction F_c tanh(q' / v_eps), shared by plant and nominal model.
-
-0.05 rad/s (about 3 deg/s) is the width of the Stribeck zone of identified harmonic-drive friction models;
-it is also resolved by 1 kHz samples, so that a momentum observer with the exact model stays below
-1e-6 N m (a narrower zone puts its curvature beyond what 1 ms samples can integrate)."""
-
 
 _pin = None
 
@@ -60,11 +53,6 @@ def _pinocchio():
 
     _pin = pinocchio
     return pinocchio
-
-
-def coulomb_friction(coulomb: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    """Smooth Coulomb friction torque F_c tanh(q' / v_eps), N m."""
-    return coulomb * np.tanh(dq / COULOMB_VELOCITY)
 
 
 class NominalTerms(NamedTuple):

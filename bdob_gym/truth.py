@@ -1,13 +1,41 @@
-"""The ground-truth types of an episode: what a detector sees (`Recording`) and what the physics did
-(`Contact`, `Episode`). Plain data on numpy only, so that matching and log scoring (`bdob_gym.logs`) need
-no simulation stack; the simulation fills them (`bdob_gym.benchmark.episodes`)."""
+"""The ground-truth types, in one home: at one control step, what a detector sees (`Signals`) and what
+the physics did (`Truth`); over an episode, what a detector sees (`Recording`) and what the physics did
+(`Contact`, `Episode`). Plain data on numpy only, so that detectors, matching and log scoring
+(`bdob_gym.logs`) need no simulation stack; the simulation fills them (`bdob_gym.simulation.loop`,
+`bdob_gym.benchmark.episodes`)."""
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from bdob_gym.simulation.sensors import Fault
+
+
+class Signals(NamedTuple):
+    """What a detector sees at one control step (SI units: s, rad, rad/s, N m)."""
+
+    t: float
+    dt: float
+    q: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    tau_cmd: np.ndarray
+
+
+class Truth(NamedTuple):
+    """Ground truth at the same instant, for scoring only."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    tau_J: np.ndarray
+    tau_ext: np.ndarray
+    faults: tuple[Fault, ...]
+    stopped: bool
 
 
 @dataclass(frozen=True)
@@ -97,8 +125,8 @@ class Episode:
     stop_time: float | None
     tau_ext: np.ndarray | None = None
     faults: tuple[tuple[str, str, float, float], ...] = ()
-    """The injected sensor faults: (kind, channel, first, end) in s (`bdob_gym.sensors.Sensors.
-    fault_spans`)."""
+    """The injected sensor faults: (kind, channel, first, end) in s (`bdob_gym.simulation.
+    sensors.Sensors.fault_spans`)."""
 
 
-__all__ = ["Contact", "Episode", "Recording"]
+__all__ = ["Contact", "Episode", "Recording", "Signals", "Truth"]

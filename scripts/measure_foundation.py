@@ -12,12 +12,13 @@ import numpy as np
 
 from bdob_gym import robots
 from bdob_gym.control import PointToPoint
-from bdob_gym.mjcompat import full_inertia
-from bdob_gym.model_error import preset
-from bdob_gym.nominal import NominalModel, coulomb_friction
-from bdob_gym.plant import Plant
+from bdob_gym.friction import coulomb_friction
+from bdob_gym.nominal import NominalModel
 from bdob_gym.robots.scene import build_scene
 from bdob_gym.simulation import ArmSimulation
+from bdob_gym.simulation.model_error import preset
+from bdob_gym.simulation.mujoco_versions import full_inertia
+from bdob_gym.simulation.plant import Plant
 
 PAPER_CYCLE = PointToPoint(
     np.deg2rad([[0, 0, 0, 0, 0, 0, 0], [0, -30, -30, 30, -30, -30, 30]]), (2.0, 2.0), cycle=True

@@ -26,7 +26,7 @@ squares over the links, the best-fitting link taken), scaled over time by the re
 (its torque projected on the peak, linear between the log's fresh rows) from ``EXTEND_S`` before its label
 to ``EXTEND_S`` after it, with 20 ms raised-cosine tapers at the ends. All 8 simulated logs of a
 configuration share one physical robot (``plant_seed``: sensor offsets, gains and model error), as the 8
-real files do. Sensors: every entry of `bdob_gym.sensors.PRESETS` and ``measured`` (a `SensorSpec`
+real files do. Sensors: every entry of `bdob_gym.simulation.sensors.PRESETS` and ``measured`` (a `SensorSpec`
 measured from the logs here, `propose_preset`), optionally with ``+stale`` (the 200 Hz rows that real file
 i repeats, about half of them, held at the previous row in simulated log i too), ``+drift`` (a torque
 offset drawn anew per log, as the real files' rest offsets differ) and ``+stick`` (a torque step at the
@@ -50,13 +50,14 @@ from pathlib import Path
 
 import numpy as np
 
-from bdob_gym import robots, sensors
+from bdob_gym import robots
 from bdob_gym.benchmark import matching, real
 from bdob_gym.detectors import StopRule
 from bdob_gym.logs import clean, scoring
 from bdob_gym.logs.read import Log
 from bdob_gym.nominal import NominalModel
 from bdob_gym.robots.robot import Robot
+from bdob_gym.simulation import sensors
 from bdob_gym.truth import Recording
 
 ROBOT = "franka_panda"
@@ -464,7 +465,7 @@ VARIANTS = ("stale", "drift", "stick")
 
 
 def parse_sensor(name: str) -> tuple[str, set[str]]:
-    """``BASE[+stale][+drift][+stick]``: a preset of `bdob_gym.sensors.PRESETS` or ``measured``;
+    """``BASE[+stale][+drift][+stick]``: a preset of `bdob_gym.simulation.sensors.PRESETS` or ``measured``;
     ``+stale`` holds the rows that the real file repeats; ``+drift`` adds to each log's torques a constant
     offset drawn from N(0, s_j^2), s_j `Proposal.offset_spread` (the real files' offsets differ, on top of
     the robot's own); ``+stick`` adds from the end of each log's first touch on a step drawn from
@@ -899,8 +900,8 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument(
         "--sensors",
         default=",".join([*sensors.PRESETS, "measured", "measured+stale", "measured+stale+drift+stick"]),
-        help="sensors, comma-separated: BASE[+stale][+drift][+stick] (BASE: a bdob_gym.sensors preset or "
-        "'measured'; see parse_sensor)",
+        help="sensors, comma-separated: BASE[+stale][+drift][+stick] (BASE: a "
+        "bdob_gym.simulation.sensors preset or 'measured'; see parse_sensor)",
     )
     ap.add_argument("--model-errors", default="exact,moderate", help="model error presets, comma-separated")
     ap.add_argument("--omega-n", type=float, default=30.0, help="hold controller bandwidth, rad/s")
@@ -912,7 +913,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
             parse_sensor(name)
         except ValueError as exc:
             ap.error(str(exc))
-    from bdob_gym import model_error
+    from bdob_gym.simulation import model_error
 
     for name in args.model_errors.split(","):
         if name not in model_error.PRESETS:

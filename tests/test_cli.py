@@ -27,9 +27,15 @@ def test_cli_list_and_errors(capsys):
 
 
 def test_import_is_light():
-    code = "import time; t = time.perf_counter(); import bdob_gym; print(time.perf_counter() - t)"
+    """``import bdob_gym`` (what `bdob-gym --help` needs) loads none of the heavy libraries: the physics,
+    the compiler and the plotting come with the modules that use them (checked by what is imported, not
+    by a time, which a loaded machine would make flaky)."""
+    code = (
+        "import sys, bdob_gym; print(' '.join(m for m in ('mujoco', 'pinocchio', 'numba', 'torch', 'scipy', "
+        "'matplotlib', 'pandas') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert float(out.stdout) < 1.0
+    assert out.stdout.strip() == ""
 
 
 def _error(capsys, argv: list[str]) -> str:

@@ -18,8 +18,8 @@ from bdob_gym.contacts import (
     two_body_duration,
     two_body_peak_force,
 )
-from bdob_gym.plant import Plant
 from bdob_gym.robots.scene import build_scene
+from bdob_gym.simulation.plant import Plant
 
 LATERAL = np.array([1.0, 0.3, 0.2]) / np.linalg.norm([1.0, 0.3, 0.2])  # across the link, in its frame
 

@@ -8,8 +8,8 @@ import pytest
 from bdob_gym import detectors, robots
 from bdob_gym.detectors import Recording, StopRule, calibrate
 from bdob_gym.detectors.filters import LowPass1
-from bdob_gym.sensors import FaultSpec, preset
 from bdob_gym.simulation import ArmSimulation
+from bdob_gym.simulation.sensors import FaultSpec, preset
 from tests.helpers import paper_cycle, record
 
 

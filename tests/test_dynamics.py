@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 
 from bdob_gym import robots
-from bdob_gym.mjcompat import full_inertia
-from bdob_gym.model_error import preset
-from bdob_gym.nominal import NominalModel, coulomb_friction
-from bdob_gym.plant import Plant
+from bdob_gym.friction import coulomb_friction
+from bdob_gym.nominal import NominalModel
 from bdob_gym.robots.scene import build_scene
+from bdob_gym.simulation.model_error import preset
+from bdob_gym.simulation.mujoco_versions import full_inertia
+from bdob_gym.simulation.plant import Plant
 
 TOL = 1e-8  # N m, kg m^2
 

@@ -9,11 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from bdob_gym import detectors, robots, sensors
+from bdob_gym import detectors, robots
 from bdob_gym.detectors import DetectorBank, FaultMonitor, FaultMonitorParams, Recording, StopRule, calibrate
 from bdob_gym.detectors.monitor import chance_run
 from bdob_gym.nominal import NominalModel
-from bdob_gym.simulation import ArmSimulation
+from bdob_gym.simulation import ArmSimulation, sensors
 from tests.helpers import paper_cycle
 
 DT = 1e-3
@@ -42,7 +42,7 @@ def _episode(robot_name: str, spec, seconds: float, seed: int, plant_seed: int |
 
 
 def _window(fault, t: np.ndarray) -> np.ndarray:
-    """The samples a scheduled fault acts on (`bdob_gym.sensors.Sensors.active_faults`' test)."""
+    """The samples a scheduled fault acts on (`bdob_gym.simulation.sensors.Sensors.active_faults`' test)."""
     return np.flatnonzero((t >= fault.t_start - 1e-9) & (t < fault.t_start + max(fault.duration, DT) - 1e-9))
 
 

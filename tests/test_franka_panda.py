@@ -17,7 +17,8 @@ import pytest
 from scipy.optimize import nnls
 
 from bdob_gym import robots
-from bdob_gym.nominal import COULOMB_VELOCITY, NominalModel
+from bdob_gym.friction import COULOMB_VELOCITY
+from bdob_gym.nominal import NominalModel
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.scene import build_scene
 

@@ -8,10 +8,11 @@ import tracemalloc
 
 import pytest
 
-from bdob_gym import model_error, robots, sensors, tasks  # noqa: F401
+from bdob_gym import robots, tasks  # noqa: F401
 from bdob_gym.benchmark import suite_file, suites
 from bdob_gym.cli import main
 from bdob_gym.contacts import generator  # noqa: F401
+from bdob_gym.simulation import model_error, sensors  # noqa: F401
 
 # imported and built before the guards of `_refused` start, so that they time the loader alone
 robots.make("planar2"), robots.make("keti7")

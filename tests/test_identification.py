@@ -20,11 +20,11 @@ from bdob_gym.identification.check import inverse_dynamics_rows
 from bdob_gym.identification.identified import LinkParameters
 from bdob_gym.identification.regressor import nominal_parameters
 from bdob_gym.identification.signals import prepare
-from bdob_gym.model_error import ModelError
 from bdob_gym.nominal import NominalModel
-from bdob_gym.plant import Plant
 from bdob_gym.robots.scene import build_scene
 from bdob_gym.simulation import ArmSimulation
+from bdob_gym.simulation.model_error import ModelError
+from bdob_gym.simulation.plant import Plant
 from bdob_gym.truth import Recording
 
 

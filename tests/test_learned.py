@@ -16,8 +16,8 @@ from bdob_gym.learn import HELDOUT_ROBOTS, dataset, features, models
 from bdob_gym.learn.detectors import LearnedAE, LearnedCNN, LearnedParams
 from bdob_gym.learn.models import AeConfig, CnnConfig, Model
 from bdob_gym.nominal import NominalModel
-from bdob_gym.sensors import FaultSpec, preset
 from bdob_gym.simulation import ArmSimulation
+from bdob_gym.simulation.sensors import FaultSpec, preset
 from tests.helpers import paper_cycle, record
 
 TINY = dataset.SplitSpec("quick", "train", robots=("planar2",), free_s=1.0)

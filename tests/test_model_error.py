@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from bdob_gym import robots
-from bdob_gym.model_error import ModelError, ModelErrorSpec, preset
 from bdob_gym.nominal import NominalModel
-from bdob_gym.plant import Plant
 from bdob_gym.robots.scene import build_scene
+from bdob_gym.simulation.model_error import ModelError, ModelErrorSpec, preset
+from bdob_gym.simulation.plant import Plant
 
 # Every runtime-mutable MuJoCo model array that a model error may touch, and nothing else may change.
 CHANGED = {"body_mass", "body_inertia", "body_ipos", "dof_damping", "dof_armature"}

@@ -1,6 +1,6 @@
-"""The MuJoCo releases bdob-gym runs on (3.3.7 to 4.x, `bdob_gym.mjcompat`): the dense inertia matrix by
-either ``mj_fullM`` signature, from Python and from the compiled kernels; ``mj_copyData`` without its
-binding; an unknown ``mj_fullM`` signature or struct layout refused in one line."""
+"""The MuJoCo releases bdob-gym runs on (3.3.7 to 4.x, `bdob_gym.simulation.mujoco_versions`): the dense
+inertia matrix by either ``mj_fullM`` signature, from Python and from the compiled kernels; ``mj_copyData``
+without its binding; an unknown ``mj_fullM`` signature or struct layout refused in one line."""
 
 from __future__ import annotations
 
@@ -11,9 +11,11 @@ import numpy as np
 import pytest
 from mujoco.introspect import functions, structs
 
-from bdob_gym import fastcontact, mjcompat, robots
-from bdob_gym.fastpath import MjNominal
+from bdob_gym import robots
 from bdob_gym.robots.scene import build_scene
+from bdob_gym.simulation import mujoco_versions as mjcompat
+from bdob_gym.simulation.compiled import contact as fastcontact
+from bdob_gym.simulation.compiled.mj_nominal import MjNominal
 
 
 def _state(name: str, seed: int = 0):
@@ -42,7 +44,8 @@ def test_full_inertia_is_the_matrix_mj_mulM_applies(name):
 
 
 def test_compiled_nominal_inertia_equals_the_python_one():
-    """The kernels' ``mj_fullM`` call (`bdob_gym.mjcompat.fullm_pointers`) gives the same M, bit for bit."""
+    """The kernels' ``mj_fullM`` call (`bdob_gym.simulation.mujoco_versions.fullm_pointers`) gives the same M,
+    bit for bit."""
     robot, model, data = _state("keti7", seed=3)
     nominal = MjNominal(robot)
     n = robot.dof

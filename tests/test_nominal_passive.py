@@ -11,11 +11,11 @@ import pytest
 
 from bdob_gym import detectors, robots, tasks
 from bdob_gym.nominal import NominalModel, ToolInertia, mjcf_passive
-from bdob_gym.plant import Plant
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.scene import build_scene
 from bdob_gym.robots.unmodelled import differences, random_states
 from bdob_gym.simulation import ArmSimulation
+from bdob_gym.simulation.plant import Plant
 from tests.helpers import record
 
 ASSETS = Path(robots.__file__).parent / "assets"

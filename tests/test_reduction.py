@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from bdob_gym import sensors
 from bdob_gym.paper import reduction, reduction_report
+from bdob_gym.simulation import sensors
 
 DT = 1e-3
 

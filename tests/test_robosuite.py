@@ -17,7 +17,7 @@ import bdob_gym  # noqa: F401 - registers the ids
 from bdob_gym.contacts import ContactSpec
 from bdob_gym.integrations import robosuite as brs
 from bdob_gym.integrations.robosuite.factory import wander_policy
-from bdob_gym.mjcompat import full_inertia
+from bdob_gym.simulation.mujoco_versions import full_inertia
 
 # One impact of a free chest (40 kg effective mass) on the upper arm at 0.6 s.
 IMPACT = ContactSpec(
@@ -206,7 +206,7 @@ def test_robosuite_suite_records_at_the_physics_rate():
 
 
 def test_sensor_fault_stops_the_arm_fail_safe():
-    from bdob_gym.sensors import PRESETS, FaultSpec
+    from bdob_gym.simulation.sensors import PRESETS, FaultSpec
 
     faulty = dataclasses.replace(PRESETS["realistic"], faults=FaultSpec(rate_per_s=5.0, kinds=("nan",)))
     env = brs.RobosuiteEnv("Lift", "Panda", sensors=faulty, detector="bdob", thresholds=1e3, contacts="off")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from bdob_gym import robots
-from bdob_gym.robots.check import CHECKS
+from bdob_gym.robot_check import CHECKS
 from bdob_gym.robots.scene import build_scene
 
 KETI7_SEGMENTS_MM = [140.0, 165.6, 114.4, 161.9, 108.1, 136.0, 50.0]
@@ -429,7 +429,7 @@ def test_check_robot_refuses_bad_arguments():
 
 
 def test_check_robot_command_line(tmp_path, capsys):
-    from bdob_gym.robots.check import main
+    from bdob_gym.robot_check import main
 
     out = tmp_path / "report.json"
     assert main([str(PUMA), "--states", "3", "--motion-s", "0.2", "--json", str(out)]) == 0

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from bdob_gym.sensors import FaultSpec, Sensors, SensorSpec, preset
+from bdob_gym.simulation.sensors import FaultSpec, Sensors, SensorSpec, preset
 
 N = 7
 

@@ -14,10 +14,10 @@ pytest.importorskip("robosuite")
 
 import pinocchio as pin
 
-from bdob_gym.mjcompat import full_inertia
 from bdob_gym.nominal import NominalModel
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.scene import Scene, build_scene
+from bdob_gym.simulation.mujoco_versions import full_inertia
 
 MODEL_FIELDS = (
     "body_parentid",

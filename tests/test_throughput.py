@@ -14,16 +14,16 @@ import numpy as np
 import pytest
 
 from bdob_gym import detectors, robots
-from bdob_gym import sensors as sensors_mod
 from bdob_gym.benchmark import episodes, matching
 from bdob_gym.benchmark.runner import calibrated_thresholds, calibration_mask
 from bdob_gym.benchmark.suites import Scenario, _task
 from bdob_gym.contacts import REGIONS, ContactSpec
 from bdob_gym.detectors import StopRule
 from bdob_gym.envs.stop_signal import StopSignalEnv
-from bdob_gym.fastpath import MjNominal
 from bdob_gym.nominal import NominalModel
 from bdob_gym.simulation import ArmSimulation
+from bdob_gym.simulation import sensors as sensors_mod
+from bdob_gym.simulation.compiled.mj_nominal import MjNominal
 from bdob_gym.tasks import paper_cycle
 from tests.helpers import record
 

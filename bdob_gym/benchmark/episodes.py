@@ -19,9 +19,9 @@ from bdob_gym.detectors.base import Detector
 from bdob_gym.envs.policy import DetectorPolicy
 from bdob_gym.envs.stop_signal import StopSignalEnv
 from bdob_gym.nominal import NominalModel
-from bdob_gym.plant import restore_attributes, saved_attributes
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
+from bdob_gym.simulation.plant import restore_attributes, saved_attributes
 from bdob_gym.truth import Contact, Episode, Recording
 
 

@@ -304,8 +304,9 @@ def _grid_size(fields: _Fields) -> dict[str, int]:
 
 
 def _grid(fields: _Fields, workers: int) -> list[Scenario]:
-    from bdob_gym import model_error, sensors, tasks
+    from bdob_gym import tasks
     from bdob_gym.contacts import generator
+    from bdob_gym.simulation import model_error, sensors
 
     seeds = fields.names("seeds")
     for i, seed in enumerate(seeds):

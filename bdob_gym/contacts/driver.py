@@ -31,8 +31,8 @@ import numpy as np
 
 from bdob_gym.contacts.body_model import REGIONS, reduced_mass
 from bdob_gym.contacts.generator import GAP_M, ContactEvent
-from bdob_gym.plant import Plant
 from bdob_gym.robots.scene import CONTACT_SOLIMP
+from bdob_gym.simulation.plant import Plant
 
 _D_IMPEDANCE = CONTACT_SOLIMP[0]
 WATCH_M = 0.02
@@ -400,9 +400,9 @@ class ContactDriver:
         return m
 
     def block_arrays(self, k0: int, dt: float, steps: int) -> dict:
-        """What the compiled contact steps (`bdob_gym.fastcontact.contact_block`) need of the active event
-        for ``steps`` control steps from sample ``k0``: the spring reference per step (empty without a drive
-        spring), the slot, the pair geoms, whether it is a transient impact."""
+        """What the compiled contact steps (`bdob_gym.simulation.compiled.contact.contact_block`) need of the
+        active event for ``steps`` control steps from sample ``k0``: the spring reference per step (empty
+        without a drive spring), the slot, the pair geoms, whether it is a transient impact."""
         contact = self.active
         refs = np.zeros(0)
         if contact.event.stiffness:

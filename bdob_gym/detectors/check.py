@@ -38,8 +38,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from bdob_gym.check_report import CheckReport, CheckResult, one_line
 from bdob_gym.detectors.base import Detector, DetectorOutput, Recording, StopRule
-from bdob_gym.robots.check import CheckReport, CheckResult, one_line
 
 ONLINE_OFFLINE_TOL = 1e-9
 """Largest online-offline difference of the signal, per unit of its largest magnitude (plus 1)."""

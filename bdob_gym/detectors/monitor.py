@@ -8,7 +8,8 @@ recording (`FaultMonitor.evaluate`, the same compiled scan: equal to online bit 
 with ``monitor=`` (`bdob_gym.detectors.make`) treats a flagged sample as an input fault: alarm raised,
 reason reported, estimator restarted with its warm-up.
 
-The checks, each designed against what `bdob_gym.sensors` injects (the reason starts with the kind):
+The checks, each designed against what `bdob_gym.simulation.sensors` injects (the reason starts with
+the kind):
 
 ======================  =====================================================================================
 reason                  test (sample k; "ref": the last sample the monitor did not flag; p: `Params`)
@@ -151,10 +152,10 @@ class FaultMonitorParams:
         cls, sensors: Any, dof: int = 7, rate_hz: float = 1000.0, per_hour: float = 1e-2, **changes: Any
     ) -> FaultMonitorParams:
         """The defaults with ``stuck_samples`` for torque sensors of known noise and step (a
-        `bdob_gym.sensors.SensorSpec` or a preset name): the smallest run length that ``dof`` noisy
+        `bdob_gym.simulation.sensors.SensorSpec` or a preset name): the smallest run length that ``dof`` noisy
         channels at ``rate_hz`` show by chance less than ``per_hour`` times an hour (`chance_run`).
         ``changes``: other fields. A sensor without noise repeats at rest: run lengths of 10 s."""
-        from bdob_gym import sensors as sensors_mod
+        from bdob_gym.simulation import sensors as sensors_mod
 
         spec = sensors_mod.resolve(sensors)
         rate = checks.number("rate_hz", rate_hz)

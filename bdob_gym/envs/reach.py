@@ -19,7 +19,8 @@ from bdob_gym.envs.stop_signal import reset_options
 from bdob_gym.reactions import Reaction
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
-from bdob_gym.simulation import ArmSimulation, Signals
+from bdob_gym.simulation import ArmSimulation
+from bdob_gym.truth import Signals
 
 
 @dataclass

@@ -16,7 +16,7 @@ import numpy as np
 from bdob_gym import detectors
 from bdob_gym.detectors.base import Detector, DetectorOutput, Recording, StopRule
 from bdob_gym.envs.reach import ReachEnv
-from bdob_gym.simulation import Signals
+from bdob_gym.truth import Signals
 
 
 class DetectorMonitor:

@@ -19,12 +19,12 @@ from bdob_gym import tasks
 from bdob_gym.contacts import ContactDriver, ContactSpec
 from bdob_gym.envs.ledger import SafetyLedger
 from bdob_gym.envs.rendering import ArmRenderer, check_render_mode
-from bdob_gym.model_error import ModelErrorSpec
 from bdob_gym.reactions import Reaction
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
-from bdob_gym.sensors import SensorSpec
 from bdob_gym.simulation import ArmSimulation, Sample
+from bdob_gym.simulation.model_error import ModelErrorSpec
+from bdob_gym.simulation.sensors import SensorSpec
 
 DEFAULT_STEPS = 8000
 # the keys `reset` accepts in ``options`` (`reset_options`)

@@ -47,11 +47,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from bdob_gym.friction import COULOMB_VELOCITY
 from bdob_gym.identification import inertia as inertia_mod
 from bdob_gym.identification.identified import HoldoutReport, Identified
 from bdob_gym.identification.lmi import NormalEquations, lmi_least_squares, ridge
 from bdob_gym.identification.signals import Rows, prepare
-from bdob_gym.nominal import COULOMB_VELOCITY, NominalModel
+from bdob_gym.nominal import NominalModel
 from bdob_gym.robots.robot import Robot
 from bdob_gym.truth import Recording
 

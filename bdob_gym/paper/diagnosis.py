@@ -28,14 +28,15 @@ import math
 
 import numpy as np
 
-from bdob_gym import detectors, sensors
-from bdob_gym import model_error as model_error_mod
+from bdob_gym import detectors
 from bdob_gym.benchmark.episodes import Episode, run_env
 from bdob_gym.contacts import REGIONS
 from bdob_gym.control import ControllerGains
 from bdob_gym.envs.stop_signal import StopSignalEnv
 from bdob_gym.nominal import NominalModel
 from bdob_gym.robots import catalogue
+from bdob_gym.simulation import model_error as model_error_mod
+from bdob_gym.simulation import sensors
 
 LIGHT_REGION_KG = 5.0
 """Body regions of effective mass up to this (hand, arms, head, neck) count as light contacts."""

@@ -30,13 +30,13 @@ import numpy as np
 from scipy.signal import lfilter
 
 from bdob_gym import detectors, tasks
-from bdob_gym import model_error as model_error_mod
-from bdob_gym import sensors as sensors_mod
 from bdob_gym.benchmark.episodes import run_env
 from bdob_gym.envs.stop_signal import StopSignalEnv
-from bdob_gym.model_error import ModelErrorSpec
 from bdob_gym.nominal import NominalModel
 from bdob_gym.robots import catalogue
+from bdob_gym.simulation import model_error as model_error_mod
+from bdob_gym.simulation import sensors as sensors_mod
+from bdob_gym.simulation.model_error import ModelErrorSpec
 from bdob_gym.truth import Recording
 
 SKIP_S = 0.5

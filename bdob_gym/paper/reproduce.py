@@ -40,7 +40,8 @@ SIM_U_VALUES = (2.0, 20.0, 100.0)  # rad/s: BdDOB's corner at standstill, defaul
 @dataclass(frozen=True)
 class Setup:
     """The conditions of one column of the scorecard: ``controller_model`` of the simulation case
-    (`bdob_gym.simulation.ArmSimulation`), ``sensors`` of the experiment case (`bdob_gym.sensors`)."""
+    (`bdob_gym.simulation.ArmSimulation`), ``sensors`` of the experiment case
+    (`bdob_gym.simulation.sensors`)."""
 
     name: str
     label: str

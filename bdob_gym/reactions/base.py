@@ -18,8 +18,8 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from bdob_gym.kernels import TrackingLaw
 from bdob_gym.nominal import NominalTerms
-from bdob_gym.plant_kernels import TrackingLaw
 from bdob_gym.robots.robot import Robot
 
 
@@ -124,7 +124,7 @@ class Reaction:
         raise NotImplementedError
 
     def tracking_law(self) -> TrackingLaw | None:
-        """This stop as a computed-torque law that compiled steps can run (`bdob_gym.plant_kernels.
+        """This stop as a computed-torque law that compiled steps can run (`bdob_gym.kernels.
         TrackingLaw`), or None (the default: the reaction runs in Python, step by step). A reaction that
         returns one must command exactly that law's torque, and take the clock back in `compiled_to`."""
         return None

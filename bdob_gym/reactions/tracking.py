@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bdob_gym.kernels import BRAKE, TrackingLaw, brake_sample, computed_torque
 from bdob_gym.nominal import NominalTerms
-from bdob_gym.plant_kernels import BRAKE, TrackingLaw, brake_sample, computed_torque
 from bdob_gym.reactions.base import Reaction, TaskHandover
 
 

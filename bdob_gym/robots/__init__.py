@@ -21,12 +21,17 @@ _CHECK = ("CheckReport", "CheckResult", "check_robot")
 
 
 def __getattr__(name: str) -> Any:
-    # `bdob_gym.robots.check` is imported on first use: it is also run as a script
-    # (``python -m bdob_gym.robots.check``), which must not find it imported already
-    if name in _CHECK:
-        from bdob_gym.robots import check
+    # `bdob_gym.robot_check` (which runs a simulation: it stands above this package) is imported on first
+    # use: it is also run as a script (``python -m bdob_gym.robot_check``), which must not find it imported
+    # already; the report types are `bdob_gym.check_report`'s
+    if name in ("CheckReport", "CheckResult"):
+        from bdob_gym import check_report
 
-        return getattr(check, name)
+        return getattr(check_report, name)
+    if name in _CHECK:
+        from bdob_gym import robot_check
+
+        return getattr(robot_check, name)
     raise AttributeError(f"module 'bdob_gym.robots' has no attribute {name!r}")
 
 

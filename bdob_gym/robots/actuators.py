@@ -108,7 +108,8 @@ def joint_motors(model: mujoco.MjModel, joints: Sequence[int], source: object = 
     import mujoco
 
     where = f"{source}: " if source else ""
-    # ints: on MuJoCo 4 a numpy integer is never `in` a tuple of enum members (bdob_gym.mjcompat)
+    # ints: on MuJoCo 4 a numpy integer is never `in` a tuple of enum members
+    # (bdob_gym.simulation.mujoco_versions)
     transmissions = (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT))
     motors = []
     for j in joints:
@@ -163,7 +164,7 @@ def joint_motors(model: mujoco.MjModel, joints: Sequence[int], source: object = 
 
 
 def in_joint_order(motors: Sequence[JointMotor]) -> bool:
-    """Whether the motors occupy consecutive ``ctrl`` entries in joint order (what `bdob_gym.plant` needs
-    to write every joint's torque in one slice)."""
+    """Whether the motors occupy consecutive ``ctrl`` entries in joint order (what `bdob_gym.simulation.plant`
+    needs to write every joint's torque in one slice)."""
     ids = [m.actuator_id for m in motors]
     return ids == list(range(ids[0], ids[0] + len(ids)))

@@ -1,8 +1,9 @@
 """The `Robot` description: what bdob-gym knows about an arm before any simulation runs.
 
 A `Robot` is the catalogue entry (the *nominal* arm): its MJCF file, joint names, limits and home pose.
-Both the true plant (MuJoCo, `bdob_gym.plant`) and the nominal model (Pinocchio, `bdob_gym.nominal`) are
-built from the same file, so that the only difference between them is the stated model error.
+Both the true plant (MuJoCo, `bdob_gym.simulation.plant`) and the nominal model (Pinocchio,
+`bdob_gym.nominal`) are built from the same file, so that the only difference between them is the stated
+model error.
 """
 
 from __future__ import annotations

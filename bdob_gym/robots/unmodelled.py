@@ -28,7 +28,7 @@ A torque limit beyond any arm's (a ``ctrlrange`` of 1e30) is refused with the ac
 (`bdob_gym.robots.actuators`). Then `verify_dynamics` compares MuJoCo's inverse dynamics (``mj_inverse``,
 which subtracts every passive force: the springs and the gravity compensation too), mass matrix and
 gravity with Pinocchio's at `LOAD_STATES` random states, the comparison ``check-robot`` makes
-(`bdob_gym.robots.check`), and refuses a file where they disagree, naming the joint: it catches what the
+(`bdob_gym.robot_check`), and refuses a file where they disagree, naming the joint: it catches what the
 list above misses (a disabled gravity flag, a parser difference). It takes 10-30 ms per file (measured on
 the catalogue arms) once MuJoCo, Pinocchio and numba are imported; the first load of a process imports
 them (about 0.45 s), as any simulation or detector does anyway.
@@ -48,7 +48,7 @@ if TYPE_CHECKING:  # MuJoCo and Pinocchio are imported on first use: ``import bd
     import mujoco
 
     from bdob_gym.nominal import NominalModel
-    from bdob_gym.plant import Plant
+    from bdob_gym.simulation.plant import Plant
 
 INVERSE_DYNAMICS_TOL = 1e-6
 """Largest Pinocchio-MuJoCo difference, per unit of the largest value compared (plus 1): N m for torques,
@@ -92,8 +92,8 @@ def differences(
     `NominalModel.terms`, whose first call compiles numba kernels for about a second)."""
     import mujoco
 
-    from bdob_gym.mjcompat import full_inertia
-    from bdob_gym.nominal import coulomb_friction
+    from bdob_gym.friction import coulomb_friction
+    from bdob_gym.simulation.mujoco_versions import full_inertia
 
     robot, model, data, dofs = plant.robot, plant.model, plant.data, plant.scene.dof_adr
     full = np.zeros((model.nv, model.nv))
@@ -128,8 +128,8 @@ def verify_dynamics(robot: Robot, *, states: int = LOAD_STATES, seed: int = 0, s
     ``INVERSE_DYNAMICS_TOL * (1 + largest value)``: ValueError in one line naming the joint (after
     ``source``, e.g. the MJCF file, if given)."""
     from bdob_gym.nominal import NominalModel
-    from bdob_gym.plant import Plant
     from bdob_gym.robots.scene import build_scene
+    from bdob_gym.simulation.plant import Plant
 
     where = f"{source}: " if source else ""
     plant = Plant(build_scene(robot, n_body_slots=0))

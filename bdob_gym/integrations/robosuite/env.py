@@ -18,7 +18,7 @@ changed:
 
 Joint friction: robosuite's ``frictionloss`` (a constraint) is replaced, as in bdob-gym's own plant, by the
 same Coulomb level as the explicit smooth law ``F_c tanh(q'/v_eps)`` that the nominal model states
-(`bdob_gym.plant`); viscous damping and armature stay MuJoCo's.
+(`bdob_gym.simulation.plant`); viscous damping and armature stay MuJoCo's.
 """
 
 from __future__ import annotations
@@ -34,20 +34,20 @@ from gymnasium import spaces
 
 from bdob_gym import contacts as contacts_mod
 from bdob_gym import detectors
-from bdob_gym import model_error as model_error_mod
-from bdob_gym import sensors as sensors_mod
 from bdob_gym.contacts import ContactDriver, ContactSpec
 from bdob_gym.control import Controller, ControllerGains, Hold
 from bdob_gym.detectors.base import Detector, StopRule
 from bdob_gym.envs.ledger import SafetyLedger
 from bdob_gym.integrations.robosuite import model as rs_model
 from bdob_gym.integrations.robosuite.task import controller_config, isolated_global_numpy, task_class
-from bdob_gym.model_error import ModelErrorSpec
+from bdob_gym.kernels import all_finite
 from bdob_gym.nominal import NominalModel
-from bdob_gym.plant import Plant
-from bdob_gym.plant_kernels import all_finite
 from bdob_gym.robots import catalogue
-from bdob_gym.sensors import Sensors, SensorSpec
+from bdob_gym.simulation import model_error as model_error_mod
+from bdob_gym.simulation import sensors as sensors_mod
+from bdob_gym.simulation.model_error import ModelErrorSpec
+from bdob_gym.simulation.plant import Plant
+from bdob_gym.simulation.sensors import Sensors, SensorSpec
 
 TASKS = ("Lift", "Stack", "Door")
 ROBOTS = {"Panda": "panda", "IIWA": "iiwa", "UR5e": "ur5e", "Kinova3": "kinova3", "Jaco": "jaco"}

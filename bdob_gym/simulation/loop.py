@@ -10,9 +10,9 @@ signals in `Truth`, for scoring only.
 Physics (``physics``): ``"reference"`` takes ``control_dt / physics_dt`` RK4 substeps every control step.
 ``"fast"`` takes one RK4 step of the whole control step while no body part is near the arm (``fine`` is
 False; the contact driver sets it), with the controller's nominal terms from a MuJoCo copy of the nominal
-model (`bdob_gym.fastpath`), and the reference substeps while ``fine`` is True. `advance_free` runs many
-free control steps in one compiled call, `advance_contact` those of a contact event
-(`bdob_gym.fastcontact`), with the same arithmetic as `step`.
+model (`bdob_gym.simulation.compiled`), and the reference substeps while ``fine`` is True. `advance_free` runs
+many free control steps in one compiled call, `advance_contact` those of a contact event
+(`bdob_gym.simulation.compiled.contact`), with the same arithmetic as `step`.
 
 The controller needs finite input: when a sensor fault makes a measurement NaN or infinite, the controller
 (not the detector, which must see and report the fault) uses the last finite value of that channel.
@@ -26,42 +26,21 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from bdob_gym import model_error as model_error_mod
-from bdob_gym import sensors as sensors_mod
 from bdob_gym.control import Controller, ControllerGains, Hold, Trajectory
-from bdob_gym.model_error import CatalogueValues, ModelError, ModelErrorSpec
 from bdob_gym.nominal import NominalModel, NominalTerms
-from bdob_gym.plant import Plant, restore_attributes, saved_attributes
 from bdob_gym.reactions import Reaction
 from bdob_gym.robots import catalogue
 from bdob_gym.robots.robot import Robot
 from bdob_gym.robots.scene import build_scene
-from bdob_gym.sensors import Fault, Sensors, SensorSpec
+from bdob_gym.simulation import model_error as model_error_mod
+from bdob_gym.simulation import sensors as sensors_mod
+from bdob_gym.simulation.model_error import CatalogueValues, ModelError, ModelErrorSpec
+from bdob_gym.simulation.plant import Plant, restore_attributes, saved_attributes
+from bdob_gym.simulation.sensors import Sensors, SensorSpec
+from bdob_gym.truth import Signals, Truth
 
 PHYSICS = ("reference", "fast")
 CONTROLLER_MODELS = ("nominal", "true")
-
-
-class Signals(NamedTuple):
-    """What a detector sees at one control step (SI units: s, rad, rad/s, N m)."""
-
-    t: float
-    dt: float
-    q: np.ndarray
-    dq: np.ndarray
-    tau: np.ndarray
-    tau_cmd: np.ndarray
-
-
-class Truth(NamedTuple):
-    """Ground truth at the same instant, for scoring only."""
-
-    q: np.ndarray
-    dq: np.ndarray
-    tau_J: np.ndarray
-    tau_ext: np.ndarray
-    faults: tuple[Fault, ...]
-    stopped: bool
 
 
 class Sample(NamedTuple):
@@ -163,7 +142,7 @@ class ArmSimulation:
         # controller: the plant's parameters written into it at each reset)
         self._own_terms = physics == "fast" or controller_model == "true"
         if self._own_terms:
-            from bdob_gym.fastpath import MjNominal
+            from bdob_gym.simulation.compiled.mj_nominal import MjNominal
 
             n = self.robot.dof
             self.mj_nominal = MjNominal(self.robot)
@@ -254,7 +233,7 @@ class ArmSimulation:
     def free_steps(self, limit: int) -> int:
         """How many of the next ``limit`` control steps `advance_free` may take: 0 unless it applies now,
         else up to the next sample that a sensor fault changes other than by a settled drift's constant
-        (`bdob_gym.sensors.Sensors.clean_samples`)."""
+        (`bdob_gym.simulation.sensors.Sensors.clean_samples`)."""
         if self.fine or self.plant.watch:
             return 0
         return self._compiled_steps(limit)
@@ -262,9 +241,9 @@ class ArmSimulation:
     def contact_steps(self, limit: int) -> int:
         """How many of the next ``limit`` control steps `advance_contact` may take: as `free_steps`, but
         with a body part placed (``plant.watch``) and no applied wrench."""
-        from bdob_gym import fastcontact
+        from bdob_gym.simulation.compiled import contact as compiled
 
-        if not (fastcontact.AVAILABLE and self.plant.watch and not self.plant._xfrc_set):
+        if not (compiled.AVAILABLE and self.plant.watch and not self.plant._xfrc_set):
             return 0
         return self._compiled_steps(limit)
 
@@ -283,14 +262,16 @@ class ArmSimulation:
         return self.sensors.clean_samples(self.step_index, limit)
 
     def advance_free(self, steps: int, out: dict[str, np.ndarray], row: int) -> Sample:
-        """Take ``steps`` control steps with no contact in compiled code (`bdob_gym.fastpath.free_block`),
-        the same arithmetic as ``steps`` calls of `step` on fast physics; sample ``k`` of the run goes to row
+        """Take ``steps`` control steps with no contact in compiled code
+        (`bdob_gym.simulation.compiled.free.free_block`), the same arithmetic as ``steps`` calls of `step` on
+        fast physics; sample ``k`` of the run goes to row
         ``row + k - 1`` of ``out``'s arrays ``q``, ``dq``, ``tau``, ``tau_cmd`` (measured) and ``true_q``,
         ``true_dq``. Requires ``free_steps(steps) == steps``: the samples are free of sensor faults but for
         the constants of settled drifts, which the compiled sensor model adds."""
-        from bdob_gym.fastpath import DISABLE_CONTACT, free_block
-        from bdob_gym.nominal import COULOMB_VELOCITY
-        from bdob_gym.sensors import NOISE_BLOCK
+        from bdob_gym.friction import COULOMB_VELOCITY
+        from bdob_gym.simulation.compiled.free import free_block
+        from bdob_gym.simulation.mujoco_versions import DISABLE_CONTACT
+        from bdob_gym.simulation.sensors import NOISE_BLOCK
 
         if self.free_steps(steps) < steps:
             raise ValueError(f"advance_free({steps}): only {self.free_steps(steps)} free steps from here")
@@ -383,22 +364,24 @@ class ArmSimulation:
 
     def advance_contact(self, steps: int, out: dict[str, np.ndarray], row: int, contact: dict) -> Sample:
         """Take ``steps`` control steps of an active contact event in compiled code
-        (`bdob_gym.fastcontact.contact_block`), the same arithmetic as ``steps`` calls of `step` with the
-        contact driver's ``before_step``/``needs_fine`` between them; ``contact`` holds the driver's
-        `block_arrays`. Sample ``k`` of the run goes to row ``row + k - 1`` of ``out``'s arrays as in
+        (`bdob_gym.simulation.compiled.contact.contact_block`), the same arithmetic as ``steps`` calls of
+        `step` with the contact driver's ``before_step``/``needs_fine`` between them; ``contact`` holds the
+        driver's `block_arrays`. Sample ``k`` of the run goes to row ``row + k - 1`` of ``out``'s arrays as in
         `advance_free`; ``out`` also takes ``tau_ext`` there and, from row 0, the per-step labels that
-        `bdob_gym.plant.Plant._log_contacts` keeps: ``peak``, ``point``, ``force``, ``impulse`` (per body),
+        `bdob_gym.simulation.plant.Plant._log_contacts` keeps: ``peak``, ``point``, ``force``, ``impulse``
+        (per body),
         ``order`` (the bodies in first-touch order, -1 after), ``fine``. Requires
         ``contact_steps(steps) == steps``."""
-        from bdob_gym import fastcontact
-        from bdob_gym.nominal import COULOMB_VELOCITY
-        from bdob_gym.sensors import NOISE_BLOCK
+        from bdob_gym.friction import COULOMB_VELOCITY
+        from bdob_gym.simulation.compiled import contact as compiled
+        from bdob_gym.simulation.mujoco_versions import DISABLE_CONTACT
+        from bdob_gym.simulation.sensors import NOISE_BLOCK
 
         if self.contact_steps(steps) < steps:
             raise ValueError(f"advance_contact({steps}): only {self.contact_steps(steps)} steps from here")
         plant, sensors, controller, nominal = self.plant, self.sensors, self.controller, self.mj_nominal
         model, data = plant.model, plant.data
-        model.opt.disableflags &= ~fastcontact.DISABLE_CONTACT
+        model.opt.disableflags &= ~DISABLE_CONTACT
         law = controller.tracking_law()
         neg_coulomb = -plant.coulomb
         frictionless = not np.any(neg_coulomb)
@@ -421,7 +404,7 @@ class ArmSimulation:
             m = min(steps - done, NOISE_BLOCK - sensors._row)
             r, refs = row + done, contact["spring_ref"]
             state[4] = -1.0
-            t_last = fastcontact.contact_block(
+            t_last = compiled.contact_block(
                 m,
                 self.step_index + done,
                 self.control_dt,
@@ -460,8 +443,8 @@ class ArmSimulation:
                 self._cM,
                 self._ch,
                 self._cfr,
-                fastcontact.LAYOUT,
-                fastcontact.CONTACT_TYPES,
+                compiled.LAYOUT,
+                compiled.CONTACT_TYPES,
                 kernel["slot_geom_of"],
                 kernel["slot_dof"],
                 kernel["slot_joint"],
