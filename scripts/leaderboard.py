@@ -50,6 +50,7 @@ def main() -> None:
     ok = [r for r in rows if r["status"] == "ok"]
     record = sum({r["key"]: r["record_s"] for r in ok}.values())  # each episode recorded once
     closed = sum(r.get("closed_loop_s", 0.0) for r in ok)
+    at_point = (out / runner.CLOSED_FILE).exists()  # closed loops run after validation, not timed per row
     replay = sum(r["us_per_step"] * r["samples"] for r in ok) / 1e6
     timing_path = out / "timing.json"
     previous = json.loads(timing_path.read_text()) if timing_path.exists() else {}
@@ -72,9 +73,9 @@ def main() -> None:
         f"This run: {wall / 60:.1f} min wall with {args.workers} workers on a 2-core machine"
         f"{f' in {len(parts)} parts (resumed)' if len(parts) > 1 else ''} (CPU time of the test episodes: "
         f"recording {record / 60:.1f} min, "
-        + (f"closed loop {closed / 60:.1f} min, " if closed else "")
+        + ("" if at_point else f"closed loop {closed / 60:.1f} min, ")
         + f"replay scoring {replay / 60:.1f} min; calibration"
-        + (" and the closed loops at the operating point" if not closed else "")
+        + (" and the closed loops at the operating point" if at_point else "")
         + " not counted).\n"
     )
     if suite.name != HEADLINE:  # another suite's table must not replace the committed headline

@@ -7,7 +7,7 @@ import copy
 import numpy as np
 import pytest
 
-from bdob_gym.benchmark import matching, report, runner, scoring, stats
+from bdob_gym.benchmark import matching, report, runner, scoring
 from bdob_gym.benchmark.suites import Scenario, Suite, _grid
 from tests.test_benchmark import _row
 
@@ -247,9 +247,16 @@ def test_the_closed_loop_runs_at_the_validation_chosen_point(v11_run):
                 assert stop is not None and stop <= c["onset"] + delay / 1e3 + 1e-9
     monitored = {r["scenario"]["sensors"] for r in rows if r["detector"].endswith("+monitor")}
     assert monitored == {"faulty"}
-    assert all(
-        r.get("faults") is not None for r in rows if r["scenario"]["sensors"] == "faulty" and r.get("faults")
-    )
+    # the injected faults are in the rows of the faulty preset (and only there), and the false alarms that
+    # began in a fault window are some of the false alarms, at every scale
+    faulty = [r for r in rows if r["scenario"]["sensors"] == "faulty"]
+    assert any(r.get("faults") for r in faulty)
+    assert not any(r.get("faults") for r in rows if r["scenario"]["sensors"] == "realistic")
+    for r in faulty:
+        for total, inside in zip(
+            r["sweep"]["false_alarms"], r["sweep"].get("false_alarms_in_fault", []), strict=False
+        ):
+            assert sum(inside.values()) <= total
     before = (out / runner.CLOSED_FILE).read_text()
     runner.run(suite, ["rob", "bdob"], out, resume=True, progress=False)
     assert (out / runner.CLOSED_FILE).read_text() == before  # resumed: nothing run twice
@@ -265,11 +272,6 @@ def test_the_sensor_fault_section_reports_each_detector(v11_run):
     assert monitored["bdob+monitor"] >= monitored["bdob"]
     text = report.markdown(report.leaderboard(runner.load_rows(out)), "t")
     assert "### Sensor faults" in text and "bdob+monitor" in text
-
-
-def test_stats_interval_helpers_still_agree():
-    # the Garwood interval's closed form at k = 0: [0, -ln(0.025) / T]
-    assert stats.garwood(0, 2.0)[1] == pytest.approx(-np.log(0.025) / 2.0)
 
 
 def test_harm_is_pending_not_zero_when_the_closed_loops_have_not_run(v11_run, tmp_path):

@@ -262,15 +262,9 @@ def score_scenario(
                     by_reaction[reaction] = (
                         branching.closed_loops(first_alarm, reaction, make) if needed else closed
                     )
-            for reaction, episodes_of in by_reaction.items():
-                for name, episode in episodes_of.items():
-                    entry = _closed(episode, collisions, rows[name]["collisions"], rec.t, first_alarm[name])
-                    if episode is recorded:
-                        entry["source"] = "open loop"
-                    if reaction == DEFAULT_REACTION:
-                        rows[name]["closed"] = entry
-                    if reaction in reactions:
-                        rows[name].setdefault("reactions", {})[reaction] = entry
+            alarmed = {name: rows[name] for name in first_alarm}
+            opened = {name: rows[name]["collisions"] for name in first_alarm}
+            _store_closed(alarmed, by_reaction, recorded, collisions, opened, rec.t, first_alarm, reactions)
             for name in closed:
                 rows[name]["closed_loop_s"] = elapsed / len(closed)
     finally:  # the branch's worker state goes, whatever happened above
@@ -392,7 +386,12 @@ def _needs_closed_loop(scenario: Scenario, collisions: list, rule: str) -> bool:
         return True
     if rule == "none":  # a suite with a stop budget: its closed loops come after validation (`closed_at`)
         return False
-    return scenario.split == "test" and any(c.kind in QUASI_STATIC for c in collisions)
+    return scenario.split == "test" and any(_kind(c) in QUASI_STATIC for c in collisions)
+
+
+def _kind(collision) -> str:
+    """A collision's kind, from an `episodes.Contact` or from a stored row's collision dict."""
+    return collision["kind"] if isinstance(collision, dict) else collision.kind
 
 
 def _contact_row(c: episodes.Contact, thresholds: np.ndarray) -> dict:
@@ -431,8 +430,7 @@ def _replay(det, recorded: episodes.Episode, terms, thresholds: np.ndarray, robo
     result = det.evaluate(rec, terms)
     elapsed = time.perf_counter() - started
     fault = result.fault != ""
-    with np.errstate(invalid="ignore"):
-        ratio = np.max(np.abs(np.where(np.isfinite(result.signal), result.signal, 0.0)) / thresholds, axis=1)
+    ratio = _ratio(result.signal, thresholds)
     sweep = matching.sweep(rec.t, ratio, fault, recorded.contacts, SCALES, consequences)
     scored = sweep[SCALES.index(1.0)]
     collisions = [c for c in recorded.contacts if c.collision]
@@ -531,6 +529,41 @@ def _fault_flags(injected, t: np.ndarray, fault: np.ndarray) -> list[dict]:
             }
         )
     return out
+
+
+def _ratio(signal: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
+    """(T,) max_i |y_i| / threshold_i, the stop rule's test without debounce (non-finite samples count 0:
+    the detector reports them as faults)."""
+    with np.errstate(invalid="ignore"):
+        return np.max(np.abs(np.where(np.isfinite(signal), signal, 0.0)) / thresholds, axis=1)
+
+
+def _store_closed(
+    rows: dict[str, dict],
+    by_reaction: dict[str, dict],
+    recorded: episodes.Episode,
+    collisions: list,
+    open_rows: dict[str, list[dict]],
+    t: np.ndarray,
+    first_alarm: dict[str, int | None],
+    reactions: tuple[str, ...],
+    extra: dict[str, dict] | None = None,
+) -> None:
+    """The closed-loop entries (`_closed`) of each detector of ``rows`` under each reaction: ``closed``
+    for the default reaction, ``reactions[r]`` for each of ``reactions``. A detector missing from a
+    reaction's episodes (it never alarmed) keeps the open loop, marked so. ``open_rows[name]``: the
+    detector's per-collision delays; ``extra[name]``: fields added to each of its entries."""
+    for reaction, episodes_of in by_reaction.items():
+        for name, row in rows.items():
+            episode = episodes_of.get(name, recorded)
+            entry = _closed(episode, collisions, open_rows[name], t, first_alarm[name])
+            entry.update((extra or {}).get(name, {}))
+            if episode is recorded:
+                entry["source"] = "open loop"
+            if reaction == DEFAULT_REACTION:
+                row["closed"] = entry
+            if reaction in reactions:
+                row.setdefault("reactions", {})[reaction] = entry
 
 
 def _nearest(scale: float) -> float:
@@ -649,9 +682,7 @@ def closed_at(
             det = make(name)
             result = det.evaluate(rec, terms)
             fault = result.fault != ""
-            th = np.asarray(det.stop.thresholds, dtype=float)
-            with np.errstate(invalid="ignore"):
-                ratio = np.max(np.abs(np.where(np.isfinite(result.signal), result.signal, 0.0)) / th, axis=1)
+            ratio = _ratio(result.signal, np.asarray(det.stop.thresholds, dtype=float))
             m = matching.match(
                 rec.t, (ratio > 1.0) | fault, fault, recorded.contacts, consequences=consequences
             )
@@ -669,21 +700,13 @@ def closed_at(
         for reaction in reactions:
             if reaction not in by_reaction:
                 by_reaction[reaction] = branching.closed_loops(stopped, reaction, make) if stopped else {}
-        rows = []
-        for name in detector_names:
-            row = {"key": scenario.key, "detector": name, "scale": scales[name], "stop_kind": kinds[name]}
-            for reaction, episodes_of in by_reaction.items():
-                episode = episodes_of.get(name, recorded)
-                entry = _closed(episode, collisions, delays[name], rec.t, first_alarm[name])
-                entry["stop_kind"] = kinds[name]
-                if episode is recorded:
-                    entry["source"] = "open loop"
-                if reaction == DEFAULT_REACTION:
-                    row["closed"] = entry
-                if reaction in reactions:
-                    row.setdefault("reactions", {})[reaction] = entry
-            rows.append(row)
-        return rows
+        rows = {
+            name: {"key": scenario.key, "detector": name, "scale": scales[name], "stop_kind": kinds[name]}
+            for name in detector_names
+        }
+        extra = {name: {"stop_kind": kinds[name]} for name in detector_names}
+        _store_closed(rows, by_reaction, recorded, collisions, delays, rec.t, first_alarm, reactions, extra)
+        return list(rows.values())
     finally:
         branching.close()
 
@@ -909,8 +932,8 @@ def _close_at_operating_points(
         stored = by_key.get(scenario.key, [])
         if scenario.split != "test" or not stored:
             continue
-        kinds = [c["kind"] for c in stored[0]["collisions"]]
-        if not kinds or (suite.closed_loop == "quasi_static" and not set(kinds) & set(QUASI_STATIC)):
+        collisions = stored[0]["collisions"]
+        if not collisions or not _needs_closed_loop(scenario, collisions, suite.closed_loop):
             continue
         names = [r["detector"] for r in stored if (scenario.sensors, r["detector"]) in scales]
         at = {n: scales[(scenario.sensors, n)] for n in names}
@@ -946,7 +969,7 @@ def load_rows(out: Path | str) -> list[dict]:
             row["closed_pending"] = bool(
                 deferred
                 and row.get("split") == "test"
-                and any(k["kind"] in QUASI_STATIC for k in row.get("collisions", []))
+                and any(_kind(c) in QUASI_STATIC for c in row.get("collisions", []))
             )
             continue
         row["closed"], row["closed_scale"] = c["closed"], c["scale"]

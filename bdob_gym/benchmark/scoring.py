@@ -159,10 +159,16 @@ def _point(value: float, draws: np.ndarray) -> dict:
     return {"value": value, "ci": stats.interval(draws)}
 
 
+def _counted_validation(data: SuiteData, detector: str) -> tuple[list[dict], np.ndarray]:
+    """The validation rows whose false alarms count (`free_motion`), and that mask over all of them."""
+    every = data.rows(detector, data.val_keys)
+    counted = free_motion(every)
+    return [r for r, c in zip(every, counted, strict=True) if c], counted
+
+
 def _validation(data: SuiteData, detector: str) -> tuple[list[float], list[float], float]:
     """The scales, the pooled false alarms at each on the validation episodes, and their free hours."""
-    every = data.rows(detector, data.val_keys)
-    val = [r for r, counted in zip(every, free_motion(every), strict=True) if counted]
+    val, _ = _counted_validation(data, detector)
     scales = val[0]["sweep"]["scales"]
     val_hours = sum(r["free_time_s"] for r in val) / 3600.0
     val_fa = [sum(r["sweep"]["false_alarms"][i] for r in val) for i in range(len(scales))]
@@ -193,9 +199,7 @@ def stop_scales(rows: list[dict], budget: float) -> dict[tuple[str, str], float]
 def _drawn_scales(data: SuiteData, detector: str, budget: float) -> np.ndarray:
     """(draws,) index of the scale each bootstrap draw of the validation split chooses for ``budget``: the
     validation choice is part of the interval (a choice that rests on few validation hours varies)."""
-    every = data.rows(detector, data.val_keys)
-    counted = free_motion(every)
-    val = [r for r, c in zip(every, counted, strict=True) if c]
+    val, counted = _counted_validation(data, detector)
     Wv = data.val_weights[:, counted]
     fa = np.array([r["sweep"]["false_alarms"] for r in val], dtype=float)  # (Ev, S)
     hours = np.array([r["free_time_s"] for r in val]) / 3600.0
@@ -268,7 +272,7 @@ def operating_points(data: SuiteData, detector: str) -> dict:
         out["draws"][f"detection_rate_at_{tag}"] = rate
     curve = []
     for i, s in enumerate(scales):
-        n_obs, n_det, fa, hours, _, _ = _episode_arrays(test, i)
+        n_obs, n_det, fa, hours, _, _ = per_scale[i]
         curve.append(
             {
                 "scale": s,
@@ -285,8 +289,7 @@ def operating_points(data: SuiteData, detector: str) -> dict:
     )
     out["free_hours_test"] = float(per_scale[0][3].sum())
     out["free_hours_val"] = val_hours
-    every = data.rows(detector, data.val_keys)
-    silencing = [r.get("free_ratio_max") for r, c in zip(every, free_motion(every), strict=True) if c]
+    silencing = [r.get("free_ratio_max") for r in _counted_validation(data, detector)[0]]
     # the scale above which the validation motion raises no false alarm at all (rows that record it)
     out["val_silencing_scale"] = max(silencing) if silencing and None not in silencing else None
     return out
@@ -585,7 +588,8 @@ def sensor_faults(rows: list[dict], budget: float = 10.0) -> list[dict]:
         in_faults: dict[str, int] = {}
         outside = 0
         outside_s = 0.0
-        for r, counted in zip(test, free_motion(test), strict=True):
+        counted_test = free_motion(test)
+        for r, counted in zip(test, counted_test, strict=True):
             if not counted:
                 continue
             inside = r["sweep"].get("false_alarms_in_fault", [{}] * (i + 1))[i]
@@ -633,8 +637,8 @@ def sensor_faults(rows: list[dict], budget: float = 10.0) -> list[dict]:
             "collisions_outside_fault": clear[0],
             "detected_outside_fault": clear[1],
             "fault_stops_per_hour_1x": _safe(
-                sum(r.get("fault_stops", 0) for r, c in zip(test, free_motion(test), strict=True) if c),
-                sum(r["free_time_s"] for r, c in zip(test, free_motion(test), strict=True) if c) / 3600.0,
+                sum(r.get("fault_stops", 0) for r, c in zip(test, counted_test, strict=True) if c),
+                sum(r["free_time_s"] for r, c in zip(test, counted_test, strict=True) if c) / 3600.0,
             ),
         }
         out.append(entry)
